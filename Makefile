@@ -1,0 +1,34 @@
+# slamsim: `make run` sets everything up and runs the default scenario; `make test` runs the tests.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+SCENARIO ?= scenarios/basic_2agents.yaml
+
+.PHONY: run test lint bench figures clean-cache install
+
+$(STAMP): pyproject.toml requirements/constraints.txt
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check -c requirements/constraints.txt -e '.[dev]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+run: $(STAMP)
+	$(VENV)/bin/slamsim run $(SCENARIO)
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check simulator tests benchmarks
+	$(VENV)/bin/mypy
+
+bench: $(STAMP)
+	$(PY) -m pytest benchmarks -q -s -m bench -p no:cacheprovider
+
+figures: $(STAMP)
+	$(VENV)/bin/slamsim figures --run-sweeps results
+
+clean-cache:
+	rm -rf .cache results/runs

@@ -1,0 +1,1 @@
+"""Scenario and sweep loading, runners, results store, figures and regression checks."""

@@ -1,0 +1,42 @@
+"""Pinhole RGB-D camera intrinsics shared by the world renderer, the frontend and the backend."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+TUM_DEPTH_FACTOR = 5000.0  # TUM RGB-D depth PNGs: metres = value / 5000
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int
+    height: int
+    depth_factor: float = TUM_DEPTH_FACTOR
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """The 3x3 calibration matrix K."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    def backproject(self, uv: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
+        """Pixels (N, 2) with depths (N,) in metres -> points (N, 3) in the camera frame (z forward)."""
+        z = np.asarray(depth_m, dtype=np.float64)
+        x = (uv[:, 0] - self.cx) * z / self.fx
+        y = (uv[:, 1] - self.cy) * z / self.fy
+        return np.stack([x, y, z], axis=1)
+
+    def project(self, points_cam: np.ndarray) -> np.ndarray:
+        """Points (N, 3) in the camera frame -> pixels (N, 2). Points must have z > 0."""
+        z = points_cam[:, 2]
+        u = self.fx * points_cam[:, 0] / z + self.cx
+        v = self.fy * points_cam[:, 1] / z + self.cy
+        return np.stack([u, v], axis=1)
+
+
+# TUM fr1 calibration (the images carry some distortion; see ../shared/guides/conventions.md).
+TUM_FR1 = CameraIntrinsics(517.306408, 516.469215, 318.643040, 255.313989, 640, 480)
+TUM_DEFAULT = CameraIntrinsics(525.0, 525.0, 319.5, 239.5, 640, 480)

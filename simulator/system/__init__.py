@@ -1,0 +1,1 @@
+"""SimPy processes: edge agents, cloud server, compute-time and memory models, wiring."""

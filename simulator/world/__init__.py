@@ -1,0 +1,1 @@
+"""pybullet scenes, robots, RGB-D camera and TUM-format recording/reading (no simulated time)."""
