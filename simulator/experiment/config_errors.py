@@ -1,0 +1,139 @@
+"""Turn a pydantic ValidationError into one line that names the file, the key path and the value:
+`bad.yaml: link.uplink.loss.rate must be in [0, 1], got 1.5`."""
+
+import difflib
+import types
+import typing
+from pathlib import Path
+from typing import Any, Union
+
+from pydantic import BaseModel, ValidationError
+
+_TYPE_MESSAGES = {
+    "float_parsing": "must be a number",
+    "float_type": "must be a number",
+    "int_parsing": "must be an integer",
+    "int_type": "must be an integer",
+    "int_from_float": "must be an integer",
+    "bool_parsing": "must be true or false",
+    "bool_type": "must be true or false",
+    "string_type": "must be a string",
+    "model_type": "must be a mapping",
+    "model_attributes_type": "must be a mapping",
+    "dict_type": "must be a mapping",
+    "list_type": "must be a list",
+    "tuple_type": "must be a list",
+    "missing": "is required",
+    "finite_number": "must be a finite number",
+}
+
+_BOUND_MESSAGES = {
+    "greater_than": (">", "gt"),
+    "greater_than_equal": (">=", "ge"),
+    "less_than": ("<", "lt"),
+    "less_than_equal": ("<=", "le"),
+}
+
+
+def _strip_optional(tp: Any) -> Any:
+    origin = typing.get_origin(tp)
+    if origin in (Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if len(args) == 1:
+            return _strip_optional(args[0])
+    if origin is typing.Annotated:
+        return _strip_optional(typing.get_args(tp)[0])
+    return tp
+
+
+def _union_member_for_tag(tp: Any, tag: str) -> Any | None:
+    for member in typing.get_args(tp):
+        member = _strip_optional(member)
+        if isinstance(member, type) and issubclass(member, BaseModel):
+            for field in member.model_fields.values():
+                if typing.get_origin(field.annotation) is typing.Literal and tag in typing.get_args(field.annotation):
+                    return member
+    return None
+
+
+def resolve_location(root: type[BaseModel], loc: tuple[Any, ...]) -> tuple[list[str], Any]:
+    """Walk `loc` through the model types: the displayed path (without pydantic's union tags)
+    and the type found at its end (for 'did you mean' suggestions)."""
+    shown: list[str] = []
+    tp: Any = root
+    for element in loc:
+        tp = _strip_optional(tp)
+        origin = typing.get_origin(tp)
+        if origin in (Union, types.UnionType) and isinstance(element, str):
+            member = _union_member_for_tag(tp, element)
+            if member is not None:
+                tp = member
+                continue  # a discriminated union's tag, not a key of the file
+        if isinstance(tp, type) and issubclass(tp, BaseModel):
+            field = tp.model_fields.get(str(element))
+            shown.append(str(element))
+            tp = field.annotation if field is not None else None
+        elif origin in (list, tuple, set):
+            shown[-1:] = [f"{shown[-1]}[{element}]"] if shown else [f"[{element}]"]
+            args = typing.get_args(tp)
+            if origin is tuple:
+                tp = args[element] if isinstance(element, int) and element < len(args) else None
+            else:
+                tp = args[0]
+        elif origin is dict:
+            shown.append(str(element))
+            tp = typing.get_args(tp)[1]
+        else:
+            shown.append(str(element))
+            tp = None
+    return shown, _strip_optional(tp)
+
+
+def format_error(file: Path | str, root: type[BaseModel], error: dict[str, Any], prefix: tuple[Any, ...] = ()) -> str:
+    loc = tuple(error.get("loc", ()))
+    kind = error.get("type", "")
+    shown, _ = resolve_location(root, loc)
+    path = ".".join(str(p) for p in (*prefix, *shown)) if (prefix or shown) else "(top level)"
+    if kind == "extra_forbidden":
+        key = shown[-1] if shown else "?"
+        parent = ".".join(str(p) for p in (*prefix, *shown[:-1])) or "(top level)"
+        hint = ""
+        _, parent_type = resolve_location(root, loc[:-1])
+        if isinstance(parent_type, type) and issubclass(parent_type, BaseModel):
+            names = list(parent_type.model_fields)
+            close = difflib.get_close_matches(key, names, n=1, cutoff=0.6)
+            if close:
+                hint = f" (did you mean '{close[0]}'?)"
+            elif names:
+                hint = f" (valid keys: {', '.join(names)})"
+        return f"{file}: {parent}: unknown key '{key}'{hint}"
+    message = str(error.get("msg", ""))
+    if message.startswith("Value error, "):
+        message = message[len("Value error, ") :]
+    elif kind in _TYPE_MESSAGES:
+        message = _TYPE_MESSAGES[kind]
+    elif kind in ("literal_error", "enum"):
+        expected = error.get("ctx", {}).get("expected", "")
+        message = f"must be one of {expected}"
+    elif kind == "union_tag_invalid":
+        ctx = error.get("ctx", {})
+        message = f"{ctx.get('discriminator', 'kind')} must be one of {ctx.get('expected_tags', '')}"
+        message += f", got {ctx.get('tag')!r}"
+    elif kind in _BOUND_MESSAGES:
+        ctx = error.get("ctx", {})
+        symbol, key = _BOUND_MESSAGES[kind]
+        message = f"must be {symbol} {ctx.get(key)}"
+    elif kind in ("too_short", "too_long"):
+        message = "has the wrong number of items"
+    if message.startswith(("must", "is ", "has ")) and kind != "union_tag_invalid":
+        text = f"{file}: {path} {message}"
+        if kind != "missing" and "input" in error:
+            text += f", got {error['input']!r}" if isinstance(error["input"], str) else f", got {error['input']}"
+        return text
+    return f"{file}: {path}: {message}"
+
+
+def format_validation_error(file: Path | str, root: type[BaseModel], exc: ValidationError) -> str:
+    errors = exc.errors()
+    first = format_error(file, root, dict(errors[0]))
+    return first if len(errors) == 1 else f"{first} (and {len(errors) - 1} more)"

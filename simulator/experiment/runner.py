@@ -1,0 +1,76 @@
+"""Run one scenario and write its folder: `run_scenario(scenario) -> RunResult`."""
+
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from simulator.errors import ConfigError
+from simulator.experiment.metrics import run_metrics
+from simulator.experiment.run_folder import now_utc, run_record, write_atomically, write_json, write_tables
+from simulator.experiment.scenario import Scenario, SourceKind, config_hash, resolved_config
+from simulator.paths import results_dir
+from simulator.system.link_only import SimOutcome, run_link_only
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class RunResult:
+    run_dir: Path
+    status: str
+    failure_cause: str | None
+    metrics: dict[str, Any]
+    record: dict[str, Any]
+    outcome: SimOutcome
+
+
+def default_run_dir(scenario: Scenario) -> Path:
+    return results_dir() / "runs" / f"{scenario.name}-{config_hash(scenario)}"
+
+
+def simulate(scenario: Scenario, base_dir: Path | None = None, work_dir: Path | None = None) -> SimOutcome:
+    """Run the simulation only (no files): the link-only or the full SLAM system."""
+    if scenario.source is SourceKind.SYNTHETIC:
+        return run_link_only(
+            seed=scenario.seed, n_agents=scenario.agents, duration_s=scenario.duration_s,
+            drain_s=scenario.drain_s, source=scenario.synthetic, network=scenario.link,
+            protocol=scenario.protocol, memory=scenario.memory, cloud=scenario.cloud,
+            output=scenario.output, base_dir=base_dir,
+        )
+    try:
+        from simulator.system.slam_run import run_slam_system
+    except ModuleNotFoundError as exc:  # pragma: no cover - until the system layer exists
+        raise ConfigError(f"source '{scenario.source}' needs the SLAM system layer: {exc}") from None
+    return run_slam_system(scenario, base_dir=base_dir, work_dir=work_dir)
+
+
+def run_scenario(scenario: Scenario, out_dir: Path | None = None, base_dir: Path | None = None) -> RunResult:
+    """Simulate `scenario` and write run.json, timeseries.parquet and messages.parquet."""
+    out_dir = Path(out_dir) if out_dir is not None else default_run_dir(scenario)
+    started_at = now_utc()
+    wall_start = time.perf_counter()
+    outcome: SimOutcome | None = None
+    result: dict[str, Any] = {}
+
+    def fill(folder: Path) -> None:
+        nonlocal outcome
+        outcome = simulate(scenario, base_dir, work_dir=folder)
+        metrics = run_metrics(outcome)
+        write_tables(folder, outcome.fabric, scenario.output.write_messages)
+        record = run_record(
+            scenario_name=scenario.name, seed=scenario.seed, config_hash=config_hash(scenario),
+            config=resolved_config(scenario), status=outcome.status, failure_cause=outcome.failure_cause,
+            wall_time_s=time.perf_counter() - wall_start, metrics=metrics, started_at=started_at,
+        )
+        write_json(folder / "run.json", record)
+        result.update(record=record, metrics=metrics)
+
+    write_atomically(out_dir, fill)
+    assert outcome is not None  # set by fill
+    log.info("run %s written to %s", scenario.name, out_dir)
+    return RunResult(
+        run_dir=out_dir, status=outcome.status, failure_cause=outcome.failure_cause,
+        metrics=result["metrics"], record=result["record"], outcome=outcome,
+    )

@@ -1,0 +1,144 @@
+"""The scenario file: one typed schema that rejects unknown keys, with units in every name."""
+
+import copy
+import hashlib
+import json
+from enum import StrEnum
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import Field, ValidationError, model_validator
+
+from simulator.config_types import NonNegativeFloat, PositiveFloat, PositiveInt, StrictModel
+from simulator.errors import ConfigError
+from simulator.experiment.config_errors import format_validation_error
+from simulator.net.config import NetworkConfig, ProtocolConfig
+from simulator.slam.backend_config import BackendConfig
+from simulator.slam.frontend_config import FrontendConfig
+from simulator.system.config import CloudConfig, MemoryConfig, OutputConfig, SyntheticSourceConfig
+from simulator.world.config import WorldConfig
+
+
+class SourceKind(StrEnum):
+    SYNTHETIC = "synthetic"  # link-only: keyframes of a given rate and size feed the protocol
+    WORLD = "world"  # frames rendered from the scenario's world, through the real frontend
+    TUM = "tum"  # real TUM RGB-D sequences, one per agent
+
+
+class Scenario(StrictModel):
+    name: str
+    description: str = ""
+    seed: int = 0
+    duration_s: PositiveFloat
+    drain_s: NonNegativeFloat = 30.0  # after the sources stop, let queues drain (ends early when empty)
+    agents: PositiveInt = 2
+    source: SourceKind = SourceKind.SYNTHETIC
+    synthetic: SyntheticSourceConfig = Field(default_factory=SyntheticSourceConfig)
+    link: NetworkConfig = Field(default_factory=NetworkConfig)
+    protocol: ProtocolConfig = Field(default_factory=ProtocolConfig)
+    memory: MemoryConfig = Field(default_factory=MemoryConfig)
+    cloud: CloudConfig = Field(default_factory=CloudConfig)
+    output: OutputConfig = Field(default_factory=OutputConfig)
+    world: WorldConfig | None = None  # source: world (rendered frames)
+    frontend: FrontendConfig = Field(default_factory=FrontendConfig)  # the edge's visual odometry
+    backend: BackendConfig = Field(default_factory=BackendConfig)  # the cloud's loop closure, graph, maps
+
+    @model_validator(mode="after")
+    def _cells(self) -> "Scenario":
+        if self.world is not None and "agents" not in self.model_fields_set:
+            self.__dict__["agents"] = len(self.world.robots)  # one agent per robot
+        if self.source is SourceKind.WORLD and self.world is None:
+            raise ValueError("source: world needs a world section")
+        if self.world is not None and self.agents != len(self.world.robots):
+            raise ValueError(f"agents ({self.agents}) must equal the number of world.robots ({len(self.world.robots)})")
+        cell = self.link.agents_per_cell
+        if cell is not None and cell > self.agents:
+            raise ValueError(f"link.agents_per_cell ({cell}) is larger than agents ({self.agents})")
+        return self
+
+
+def read_yaml_mapping(path: Path) -> dict[str, Any]:
+    """Read a YAML file that must hold a mapping; errors name the file (and line)."""
+    try:
+        text = Path(path).read_text()
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark
+        where = f":{mark.line + 1}:{mark.column + 1}" if mark is not None else ""
+        raise ConfigError(f"{path}{where}: YAML syntax error: {exc.problem}") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: YAML error: {exc}") from None
+    if data is None:
+        raise ConfigError(f"{path}: the file is empty")
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping of keys at the top level, got {type(data).__name__}")
+    return data
+
+
+def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
+    """Set `link.uplink.bandwidth_mbps` in a nested dict, creating mappings on the way."""
+    keys = dotted.split(".")
+    node = data
+    for key in keys[:-1]:
+        child = node.get(key)
+        if child is None:
+            child = node[key] = {}
+        if not isinstance(child, dict):
+            raise ConfigError(f"cannot set {dotted}: {key} is not a mapping")
+        node = child
+    node[keys[-1]] = value
+
+
+def _resolve_relative_paths(raw: dict[str, Any], base_dir: Path) -> None:
+    """Trace paths are relative to the scenario file, else to the project root."""
+    from simulator.paths import PROJECT_ROOT
+
+    for direction in ("uplink", "downlink"):
+        trace = raw.get("link", {}).get(direction, {}) if isinstance(raw.get("link"), dict) else {}
+        if isinstance(trace, dict) and isinstance(trace.get("trace"), dict):
+            path = trace["trace"].get("path")
+            if isinstance(path, str) and not Path(path).is_absolute():
+                candidate = base_dir / path
+                trace["trace"]["path"] = str(candidate if candidate.exists() else PROJECT_ROOT / path)
+
+
+def scenario_from_dict(raw: dict[str, Any], source: str | Path = "<scenario>") -> Scenario:
+    try:
+        return Scenario.model_validate(raw)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(source, Scenario, exc)) from None
+
+
+def load_scenario(
+    path: str | Path, overrides: dict[str, Any] | None = None, seed: int | None = None
+) -> Scenario:
+    """Load and validate a scenario file; `overrides` maps dotted paths to values (sweeps)."""
+    path = Path(path)
+    raw = load_raw_scenario(path, overrides, seed)
+    return scenario_from_dict(raw, path)
+
+
+def load_raw_scenario(path: Path, overrides: dict[str, Any] | None = None, seed: int | None = None) -> dict[str, Any]:
+    raw = copy.deepcopy(read_yaml_mapping(path))
+    for dotted, value in (overrides or {}).items():
+        set_dotted(raw, dotted, value)
+    if seed is not None:
+        raw["seed"] = seed
+    _resolve_relative_paths(raw, path.parent)
+    return raw
+
+
+def resolved_config(scenario: Scenario) -> dict[str, Any]:
+    return scenario.model_dump(mode="json")
+
+
+def config_hash(scenario: Scenario) -> str:
+    """Hash of the resolved config (every default filled in): names a run folder and keys caches."""
+    blob = json.dumps(resolved_config(scenario), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]

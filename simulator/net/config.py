@@ -1,0 +1,173 @@
+"""Config models of links and the upload-ACK-release protocol (units in every name)."""
+
+from enum import StrEnum
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from simulator.config_types import (
+    Correlation,
+    NonNegativeFloat,
+    PositiveFloat,
+    PositiveInt,
+    Probability,
+    StrictModel,
+)
+
+
+class JitterDistribution(StrEnum):
+    UNIFORM = "uniform"
+    NORMAL = "normal"
+    PARETO = "pareto"
+    PARETONORMAL = "paretonormal"
+
+
+class LossUnit(StrEnum):
+    MESSAGE = "message"
+    PACKET = "packet"
+
+
+class NoLoss(StrictModel):
+    model: Literal["none"] = "none"
+
+
+class BernoulliLoss(StrictModel):
+    """netem `loss random P`: each unit (message or packet) is lost with probability `rate`."""
+
+    model: Literal["bernoulli"] = "bernoulli"
+    rate: Probability = 0.0
+
+
+class GilbertElliottLoss(StrictModel):
+    """netem `loss gemodel p r 1-h 1-k`: `loss_in_bad` is netem's 1-h, `loss_in_good` its 1-k."""
+
+    model: Literal["gilbert_elliott"] = "gilbert_elliott"
+    p: Probability
+    r: Probability | None = None  # netem default: 1 - p
+    loss_in_bad: Probability = 1.0
+    loss_in_good: Probability = 0.0
+
+    @property
+    def r_effective(self) -> float:
+        return 1.0 - self.p if self.r is None else self.r
+
+    @model_validator(mode="after")
+    def _chain_moves(self) -> "GilbertElliottLoss":
+        if self.p + self.r_effective == 0:
+            raise ValueError("p and r cannot both be 0 (the chain never moves)")
+        return self
+
+
+LossConfig = NoLoss | BernoulliLoss | GilbertElliottLoss
+
+
+class RandomOutages(StrictModel):
+    """Exponential on/off periods, like `mm-onoff`: the link starts on."""
+
+    mean_on_s: PositiveFloat
+    mean_off_s: PositiveFloat
+
+
+class OutageConfig(StrictModel):
+    windows_s: list[tuple[NonNegativeFloat, NonNegativeFloat]] = Field(default_factory=list)
+    random: RandomOutages | None = None
+
+    @model_validator(mode="after")
+    def _windows_ordered(self) -> "OutageConfig":
+        for start, end in self.windows_s:
+            if end <= start:
+                raise ValueError(f"window [{start}, {end}] must end after it starts")
+        ordered = sorted(self.windows_s)
+        for (a0, a1), (b0, b1) in zip(ordered, ordered[1:], strict=False):
+            if b0 < a1:
+                raise ValueError(f"windows overlap: [{a0}, {a1}] and [{b0}, {b1}]")
+        return self
+
+
+class TraceConfig(StrictModel):
+    """Capacity from a trace: Mahimahi (ms opportunities of 1500 B) or Pensieve (`time_s mbps`)."""
+
+    format: Literal["mahimahi", "pensieve"]
+    path: Path
+    scale: PositiveFloat = 1.0  # multiply the trace's capacity
+
+
+class QueueLimit(StrictModel):
+    """Drop-tail limit of the link's buffer, in packets (netem `limit`, default 1000) or in bytes."""
+
+    packets: PositiveInt | None = None
+    bytes: PositiveInt | None = None
+
+    @model_validator(mode="after")
+    def _one_unit(self) -> "QueueLimit":
+        if self.packets is not None and self.bytes is not None:
+            raise ValueError("give either packets or bytes, not both")
+        return self
+
+    @property
+    def limit_packets(self) -> int | None:
+        if self.bytes is None and self.packets is None:
+            return 1000  # netem's default
+        return self.packets
+
+
+class LinkConfig(StrictModel):
+    """One direction of a link. `bandwidth_mbps: null` and no trace = no rate limit (pure delay)."""
+
+    bandwidth_mbps: PositiveFloat | None = None
+    trace: TraceConfig | None = None
+    queue: QueueLimit = Field(default_factory=QueueLimit)
+    mtu_bytes: PositiveInt = 1500
+    loss_unit: LossUnit = LossUnit.MESSAGE
+    delay_ms: NonNegativeFloat = 0.0
+    jitter_ms: NonNegativeFloat = 0.0
+    jitter_distribution: JitterDistribution = JitterDistribution.UNIFORM
+    jitter_correlation: Correlation = 0.0
+    loss: LossConfig = Field(default_factory=NoLoss, discriminator="model")
+    corrupt_rate: Probability = 0.0  # delivered with a flipped byte: the receiver must reject it
+    outages: OutageConfig = Field(default_factory=OutageConfig)
+
+    @model_validator(mode="after")
+    def _one_capacity(self) -> "LinkConfig":
+        if self.bandwidth_mbps is not None and self.trace is not None:
+            raise ValueError("give either bandwidth_mbps or trace, not both")
+        return self
+
+    @property
+    def rate_limited(self) -> bool:
+        return self.bandwidth_mbps is not None or self.trace is not None
+
+
+class NetworkConfig(StrictModel):
+    uplink: LinkConfig = Field(default_factory=LinkConfig)
+    downlink: LinkConfig = Field(default_factory=lambda: LinkConfig(delay_ms=0.06))
+    agents_per_cell: PositiveInt | None = None  # None: one uplink per agent; N: N agents share one
+
+
+class QueuePolicy(StrEnum):
+    BLOCK = "block"
+    DROP_OLDEST = "drop_oldest"
+    DROP_NEWEST = "drop_newest"
+
+
+class ProtocolConfig(StrictModel):
+    """Upload-acknowledge-release: the edge keeps a keyframe in Q_t until the cloud's ACK."""
+
+    ack_timeout_ms: PositiveFloat = 1000.0  # T_ack
+    backoff_factor: PositiveFloat = 2.0  # timeout multiplies by this on each retry ...
+    max_timeout_ms: PositiveFloat = 8000.0  # ... up to this
+    max_retries: PositiveInt | None = None  # None: retry until acknowledged (the paper's mechanism)
+    window: PositiveInt = 4  # at most this many keyframes in flight (sent, not yet acked or timed out)
+    ack_size_bytes: PositiveInt = 64
+    budget_mb: PositiveFloat = 256.0  # memory budget of Q_t (bytes of held keyframes)
+    max_queue_keyframes: PositiveInt | None = None  # optional count cap of Q_t
+    policy: QueuePolicy = QueuePolicy.DROP_OLDEST
+
+    @model_validator(mode="after")
+    def _backoff(self) -> "ProtocolConfig":
+        if self.backoff_factor < 1:
+            raise ValueError(f"backoff_factor must be >= 1, got {self.backoff_factor}")
+        if self.max_timeout_ms < self.ack_timeout_ms:
+            raise ValueError("max_timeout_ms must be >= ack_timeout_ms")
+        return self

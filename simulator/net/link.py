@@ -1,0 +1,184 @@
+"""One direction of a network link, computed per message in closed form.
+
+Order of effects, as on a real bottleneck: drop-tail admission to the queue, FIFO serialization
+over the link's service curve (bandwidth, trace, outages), then propagation delay with jitter,
+loss and corruption. With a rate limit, order is kept (netem: send_time = max(now + delay,
+last_send_time) + tx_time); without one, jitter larger than the spacing reorders messages.
+The queue limit applies to what waits for the bottleneck (Mahimahi's droptail queue), not to what
+is already propagating. With `loss_unit: message` a message enters the queue whole or not at all
+(the paper's relay node forwards messages); with `loss_unit: packet` the fragments that fit are
+admitted and use capacity although the message is lost, as with IP fragments on a real drop-tail.
+"""
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from enum import IntEnum
+from pathlib import Path
+
+from simulator.net.config import LinkConfig, LossUnit
+from simulator.net.delay import DelaySampler
+from simulator.net.loss import NoLossModel, make_loss_model
+from simulator.net.outages import is_off, outage_windows
+from simulator.net.random_stream import uniform_stream
+from simulator.net.service_curve import ConstantRate, OutageCurve, ServiceCurve
+from simulator.net.traces import load_trace_curve
+from simulator.rng import component_rng
+
+
+class Fate(IntEnum):
+    DELIVERED = 0
+    LOST = 1  # loss model (or outage drop) on the way
+    QUEUE_FULL = 2  # drop-tail at the bottleneck queue
+    CORRUPTED = 3  # arrives, but with a flipped byte: the receiver must reject it
+
+
+FATE_NAMES = {f: f.name.lower() for f in Fate}
+
+
+@dataclass
+class LinkStats:
+    messages_sent: int = 0
+    bytes_offered: int = 0
+    bytes_served: float = 0.0  # bytes that crossed the bottleneck (includes later-lost messages)
+    delivered: int = 0
+    lost: int = 0
+    queue_full: int = 0
+    corrupted: int = 0
+
+
+class Link:
+    """A link direction. `transmit(now, size)` returns (fate, arrival time at the far end)."""
+
+    def __init__(self, config: LinkConfig, run_seed: int, name: str, horizon_s: float, base_dir: Path | None = None):
+        self.config = config
+        self.name = name
+        self.stats = LinkStats()
+        self.mtu = config.mtu_bytes
+        self.per_packet = config.loss_unit is LossUnit.PACKET
+        uniforms = uniform_stream(component_rng(run_seed, name, "delay"))
+        self.delay = DelaySampler(
+            config.delay_ms / 1000.0, config.jitter_ms / 1000.0, config.jitter_distribution,
+            config.jitter_correlation, uniforms,
+        )
+        self.loss = make_loss_model(config.loss, uniform_stream(component_rng(run_seed, name, "loss")))
+        self._lost = None if isinstance(self.loss, NoLossModel) else self.loss.lost
+        self._corrupt_uniforms = uniform_stream(component_rng(run_seed, name, "corrupt"))
+        self._corrupt_rate = config.corrupt_rate
+        self._sample_delay = self.delay.sample if config.jitter_ms > 0 else None
+        self._fixed_delay_s = config.delay_ms / 1000.0
+        self.outages = outage_windows(config.outages, horizon_s, component_rng(run_seed, name, "outages"))
+        self.curve = self._service_curve(config, base_dir)
+        self.keep_order = config.rate_limited
+        self.limit_packets = config.queue.limit_packets
+        self.limit_bytes = config.queue.bytes
+        self._queue: deque[tuple[float, float, int]] = deque()  # (curve start, curve end, packets)
+        self._queued_packets = 0
+        self._served_to = 0.0  # curve value at the end of the last admitted message
+        self._last_arrival = 0.0
+
+    def _service_curve(self, config: LinkConfig, base_dir: Path | None) -> ServiceCurve | None:
+        base: ServiceCurve | None
+        if config.trace is not None:
+            base = load_trace_curve(config.trace, base_dir)
+        elif config.bandwidth_mbps is not None:
+            base = ConstantRate(config.bandwidth_mbps * 1e6 / 8.0)
+        else:
+            base = None
+        if base is None and self.outages.size:
+            base = ConstantRate(1e15)  # no rate limit, but outages still stop the link
+        if base is not None and self.outages.size:
+            return OutageCurve(base, self.outages)
+        return base
+
+    # --- queue state -------------------------------------------------------------------------
+    def _drain(self, served_now: float) -> int:
+        """Forget fully served messages; return the packets still waiting (head counted partially)."""
+        queue = self._queue
+        while queue and queue[0][1] <= served_now:
+            self._queued_packets -= queue.popleft()[2]
+        if not queue:
+            return 0
+        start, end, packets = queue[0]
+        if served_now <= start:
+            return self._queued_packets
+        head_left = math.ceil(packets * (end - served_now) / (end - start))
+        return self._queued_packets - packets + head_left
+
+    def backlog_bytes(self, now: float) -> float:
+        if self.curve is None:
+            return 0.0
+        return max(0.0, self._served_to - self.curve.bytes_by(now))
+
+    def backlog_packets(self, now: float) -> int:
+        if self.curve is None:
+            return 0
+        return self._drain(self.curve.bytes_by(now))
+
+    def is_off(self, now: float) -> bool:
+        return bool(self.outages.size) and is_off(self.outages, now)
+
+    # --- one message -------------------------------------------------------------------------
+    def transmit(self, now: float, size_bytes: int) -> tuple[Fate, float]:
+        stats = self.stats
+        stats.messages_sent += 1
+        stats.bytes_offered += size_bytes
+        mtu = self.mtu
+        n_packets = (size_bytes + mtu - 1) // mtu or 1
+        curve = self.curve
+        if curve is None:
+            departure = now
+        else:
+            served_now = curve.bytes_by(now)
+            start = served_now if self._served_to < served_now else self._served_to
+            admitted = self._admit(served_now, start, n_packets, size_bytes)
+            if admitted < n_packets:
+                stats.queue_full += 1
+                if admitted and self.per_packet:  # fragments that fit still use the link (and are wasted)
+                    self._enqueue(start, admitted * mtu, admitted)
+                return Fate.QUEUE_FULL, now
+            departure = curve.time_for(self._enqueue(start, size_bytes, n_packets))
+        sample = self._sample_delay
+        arrival = departure + (sample() if sample is not None else self._fixed_delay_s)
+        if self.keep_order:
+            if arrival < self._last_arrival:
+                arrival = self._last_arrival
+            self._last_arrival = arrival
+        units = n_packets if self.per_packet else 1
+        lost = self._lost
+        if lost is not None and lost(units):
+            stats.lost += 1
+            return Fate.LOST, arrival
+        c = self._corrupt_rate
+        if c and self._corrupt_uniforms() < (c if units == 1 else 1.0 - (1.0 - c) ** units):
+            stats.corrupted += 1
+            return Fate.CORRUPTED, arrival
+        stats.delivered += 1
+        return Fate.DELIVERED, arrival
+
+    def _admit(self, served_now: float, start: float, n_packets: int, size_bytes: int) -> int:
+        """How many of the message's packets fit in the drop-tail queue now."""
+        if self.limit_bytes is not None:
+            free = self.limit_bytes - (start - served_now)
+            return n_packets if size_bytes <= free else max(0, int(free // self.mtu))
+        if self.limit_packets is not None:
+            if not self._queue:
+                return min(n_packets, self.limit_packets)
+            free_packets = self.limit_packets - self._drain(served_now)
+            return min(n_packets, max(0, free_packets))
+        return n_packets
+
+    def _enqueue(self, start: float, size_bytes: float, n_packets: int) -> float:
+        end = start + size_bytes
+        self._served_to = end
+        self._queue.append((start, end, n_packets))
+        self._queued_packets += n_packets
+        self.stats.bytes_served += size_bytes
+        return end
+
+    def capacity_bytes(self, t0: float, t1: float) -> float:
+        """What the link could have served in [t0, t1] (inf without a rate limit)."""
+        if self.curve is None or not self.config.rate_limited:
+            return float("inf")
+        return self.curve.bytes_by(t1) - self.curve.bytes_by(t0)
+

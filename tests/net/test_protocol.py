@@ -1,0 +1,118 @@
+"""The upload-ACK-release protocol, traced event by event (SimPy's own test style)."""
+
+import pytest
+import simpy
+
+from simulator.net.config import LinkConfig, ProtocolConfig
+from simulator.net.link import Fate, Link
+from simulator.net.protocol import CloudReceiver, DropReason, EdgeUploader, Offer
+
+
+class ScriptedLink(Link):
+    """A link whose fates follow a script (then deliver), with a fixed one-way delay."""
+
+    def __init__(self, fates, delay_s):
+        super().__init__(LinkConfig(), 0, "scripted", 100)
+        self.script = list(fates)
+        self.delay_s = delay_s
+
+    def transmit(self, now, size_bytes):
+        fate = self.script.pop(0) if self.script else Fate.DELIVERED
+        return fate, now + self.delay_s
+
+
+def build(up_fates=(), down_fates=(), **protocol):
+    env = simpy.Environment()
+    config = ProtocolConfig(**{"ack_timeout_ms": 1000, "backoff_factor": 2.0, "max_timeout_ms": 8000, **protocol})
+    uploaders: dict[int, EdgeUploader] = {}
+    receiver = CloudReceiver(env, config, {0: ScriptedLink(down_fates, 0.1)}, uploaders)
+    uploaders[0] = EdgeUploader(env, 0, config, ScriptedLink(up_fates, 0.2), receiver.deliver)
+    return env, uploaders[0], receiver
+
+
+def test_lost_keyframe_is_retransmitted_after_t_ack_then_acked():
+    env, up, rx = build(up_fates=[Fate.LOST])
+    up.offer(0, 1000, 0.0)
+    env.run(until=10)
+    record = up.records[0]
+    assert record.attempt_times == [0.0, 1.0]
+    assert record.attempt_fates == [Fate.LOST, Fate.DELIVERED]
+    assert record.inserted_s == 1.2 and record.acked_s == 1.3
+    assert up.q_len == 0 and up.stats.retransmissions == 1
+
+
+def test_lost_ack_gives_a_duplicate_that_is_re_acked_not_re_inserted():
+    env, up, rx = build(down_fates=[Fate.LOST])
+    up.offer(0, 1000, 0.0)
+    env.run(until=10)
+    record = up.records[0]
+    assert record.attempt_times == [0.0, 1.0]
+    assert record.inserted_s == 0.2  # the first copy
+    assert record.acked_s == 1.3  # ACK of the duplicate
+    assert rx.stats.inserted == 1 and rx.stats.duplicates == 1 and rx.stats.acks_sent == 2
+
+
+def test_backoff_doubles_the_timeout_up_to_the_cap():
+    env, up, _ = build(up_fates=[Fate.LOST] * 6, max_timeout_ms=4000)
+    up.offer(0, 1000, 0.0)
+    env.run(until=60)
+    assert up.records[0].attempt_times == [0.0, 1.0, 3.0, 7.0, 11.0, 15.0, 19.0]
+
+
+def test_retry_cap_drops_with_a_reason():
+    env, up, _ = build(up_fates=[Fate.LOST] * 10, max_retries=2)
+    up.offer(0, 1000, 0.0)
+    env.run(until=60)
+    record = up.records[0]
+    assert len(record.attempt_times) == 3
+    assert record.status == "dropped" and record.drop_reason == DropReason.RETRIES_EXHAUSTED
+    assert up.q_len == 0
+
+
+def test_window_limits_keyframes_in_flight():
+    env, up, _ = build(window=2)
+    for seq in range(5):
+        up.offer(seq, 1000, 0.0)
+    assert up.in_flight == 2
+    env.run(until=10)
+    sends = [r.attempt_times[0] for r in up.records]
+    assert sends == pytest.approx([0.0, 0.0, 0.3, 0.3, 0.6])
+
+
+def test_corrupted_keyframe_is_rejected_counted_and_resent():
+    env, up, rx = build(up_fates=[Fate.CORRUPTED])
+    up.offer(0, 1000, 0.0)
+    env.run(until=10)
+    assert rx.stats.malformed == 1 and rx.stats.inserted == 1
+    assert up.records[0].acked_s == 1.3
+
+
+def test_budget_policies():
+    env, up, _ = build(budget_mb=0.003, policy="drop_newest", window=1)
+    assert [up.offer(s, 1000, 0.0) for s in range(4)] == [Offer.ACCEPTED] * 3 + [Offer.DROPPED]
+    assert up.records[3].drop_reason == DropReason.POLICY_DROP_NEWEST
+
+    env, up, _ = build(budget_mb=0.003, policy="drop_oldest", window=1)
+    for s in range(4):
+        up.offer(s, 1000, 0.0)
+    assert list(up.queue) == [1, 2, 3] and up.records[0].drop_reason == DropReason.POLICY_DROP_OLDEST
+
+    env, up, _ = build(budget_mb=0.003, policy="block", window=1)
+    assert [up.offer(s, 1000, 0.0) for s in range(4)] == [Offer.ACCEPTED] * 3 + [Offer.BLOCKED]
+    assert len(up.records) == 3 and up.stats.blocked_offers == 1
+
+    env, up, _ = build(budget_mb=0.003, max_queue_keyframes=2, policy="drop_newest")
+    assert [up.offer(s, 1000, 0.0) for s in range(3)] == [Offer.ACCEPTED] * 2 + [Offer.DROPPED]
+
+
+def test_keyframe_larger_than_the_whole_budget_is_dropped_with_a_reason():
+    env, up, _ = build(budget_mb=0.001, policy="block")
+    assert up.offer(0, 5000, 0.0) is Offer.DROPPED
+    assert up.records[0].drop_reason == DropReason.TOO_LARGE
+
+
+def test_queue_trace_records_every_change():
+    env, up, _ = build()
+    up.offer(0, 1000, 0.0)
+    env.run(until=1)
+    assert up.trace == [(0.0, 0, 0, 0), (0.0, 1, 1000, 0), (pytest.approx(0.3), 0, 0, 0)]
