@@ -16,7 +16,16 @@ from simulator.experiment.config_errors import format_validation_error
 from simulator.net.config import NetworkConfig, ProtocolConfig
 from simulator.slam.backend_config import BackendConfig
 from simulator.slam.frontend_config import FrontendConfig
-from simulator.system.config import CloudConfig, MemoryConfig, OutputConfig, SyntheticSourceConfig
+from simulator.system.config import (
+    CloudConfig,
+    EdgeConfig,
+    MemoryConfig,
+    Mode,
+    OutputConfig,
+    SyntheticSourceConfig,
+    Timing,
+    TumSourceConfig,
+)
 from simulator.world.config import WorldConfig
 
 
@@ -40,7 +49,12 @@ class Scenario(StrictModel):
     memory: MemoryConfig = Field(default_factory=MemoryConfig)
     cloud: CloudConfig = Field(default_factory=CloudConfig)
     output: OutputConfig = Field(default_factory=OutputConfig)
+    mode: Mode = Mode.CLOUD_EDGE
+    timing: Timing = Timing.MODEL
+    calibration: Path | None = None  # cost-model constants (default: the packaged calibration)
+    edge: EdgeConfig = Field(default_factory=EdgeConfig)
     world: WorldConfig | None = None  # source: world (rendered frames)
+    tum: TumSourceConfig | None = None  # source: tum (real sequences)
     frontend: FrontendConfig = Field(default_factory=FrontendConfig)  # the edge's visual odometry
     backend: BackendConfig = Field(default_factory=BackendConfig)  # the cloud's loop closure, graph, maps
 
@@ -50,6 +64,15 @@ class Scenario(StrictModel):
             self.__dict__["agents"] = len(self.world.robots)  # one agent per robot
         if self.source is SourceKind.WORLD and self.world is None:
             raise ValueError("source: world needs a world section")
+        if self.source is SourceKind.TUM:
+            if self.tum is None:
+                raise ValueError("source: tum needs a tum section with sequences")
+            if "agents" not in self.model_fields_set:
+                self.__dict__["agents"] = len(self.tum.sequences)
+            if self.agents != len(self.tum.sequences):
+                raise ValueError(f"agents ({self.agents}) must equal the number of tum.sequences")
+        if self.mode is Mode.LOCAL and self.source is SourceKind.SYNTHETIC:
+            raise ValueError("mode: local runs the real backend: it needs source world or tum")
         if self.world is not None and self.agents != len(self.world.robots):
             raise ValueError(f"agents ({self.agents}) must equal the number of world.robots ({len(self.world.robots)})")
         cell = self.link.agents_per_cell
@@ -108,6 +131,28 @@ def _resolve_relative_paths(raw: dict[str, Any], base_dir: Path) -> None:
                 trace["trace"]["path"] = str(candidate if candidate.exists() else PROJECT_ROOT / path)
 
 
+def _resolve_data_paths(raw: dict[str, Any], base_dir: Path) -> None:
+    """TUM sequence and calibration paths are relative to the scenario file, else to the project root."""
+    from simulator.paths import PROJECT_ROOT
+
+    def resolve(value: Any) -> Any:
+        if isinstance(value, str) and not Path(value).is_absolute():
+            candidate = base_dir / value
+            return str(candidate if candidate.exists() else PROJECT_ROOT / value)
+        return value
+
+    tum = raw.get("tum")
+    if isinstance(tum, dict) and isinstance(tum.get("sequences"), list):
+        tum["sequences"] = [resolve(v) for v in tum["sequences"]]
+    if "calibration" in raw:
+        raw["calibration"] = resolve(raw["calibration"])
+    vocabulary = raw.get("backend", {}).get("vocabulary") if isinstance(raw.get("backend"), dict) else None
+    if isinstance(vocabulary, dict):
+        for key in ("dbow2_path", "trained_path"):
+            if key in vocabulary:
+                vocabulary[key] = resolve(vocabulary[key])
+
+
 def scenario_from_dict(raw: dict[str, Any], source: str | Path = "<scenario>") -> Scenario:
     try:
         return Scenario.model_validate(raw)
@@ -131,6 +176,7 @@ def load_raw_scenario(path: Path, overrides: dict[str, Any] | None = None, seed:
     if seed is not None:
         raw["seed"] = seed
     _resolve_relative_paths(raw, path.parent)
+    _resolve_data_paths(raw, path.parent)
     return raw
 
 

@@ -11,6 +11,8 @@ admitted and use capacity although the message is lost, as with IP fragments on 
 """
 
 import math
+
+import numpy as np
 from collections import deque
 from dataclasses import dataclass
 from enum import IntEnum
@@ -76,6 +78,7 @@ class Link:
         self._queued_packets = 0
         self._served_to = 0.0  # curve value at the end of the last admitted message
         self._last_arrival = 0.0
+        self._held_until, self._held_packets, self._held_bytes = -1.0, 0, 0  # unlimited rate, in an outage
 
     def _service_curve(self, config: LinkConfig, base_dir: Path | None) -> ServiceCurve | None:
         base: ServiceCurve | None
@@ -85,8 +88,6 @@ class Link:
             base = ConstantRate(config.bandwidth_mbps * 1e6 / 8.0)
         else:
             base = None
-        if base is None and self.outages.size:
-            base = ConstantRate(1e15)  # no rate limit, but outages still stop the link
         if base is not None and self.outages.size:
             return OutageCurve(base, self.outages)
         return base
@@ -107,12 +108,12 @@ class Link:
 
     def backlog_bytes(self, now: float) -> float:
         if self.curve is None:
-            return 0.0
+            return float(self._held_bytes) if now < self._held_until else 0.0
         return max(0.0, self._served_to - self.curve.bytes_by(now))
 
     def backlog_packets(self, now: float) -> int:
         if self.curve is None:
-            return 0
+            return self._held_packets if now < self._held_until else 0
         return self._drain(self.curve.bytes_by(now))
 
     def is_off(self, now: float) -> bool:
@@ -127,7 +128,10 @@ class Link:
         n_packets = (size_bytes + mtu - 1) // mtu or 1
         curve = self.curve
         if curve is None:
-            departure = now
+            departure = now if not self.outages.size else self._hold_through_outage(now, n_packets, size_bytes)
+            if departure < 0:
+                stats.queue_full += 1
+                return Fate.QUEUE_FULL, now
         else:
             served_now = curve.bytes_by(now)
             start = served_now if self._served_to < served_now else self._served_to
@@ -155,6 +159,24 @@ class Link:
             return Fate.CORRUPTED, arrival
         stats.delivered += 1
         return Fate.DELIVERED, arrival
+
+    def _hold_through_outage(self, now: float, n_packets: int, size_bytes: int) -> float:
+        """No rate limit: a message sent during an outage waits for its end (drop-tail beyond the
+        queue limit); otherwise it leaves at once. Returns -1 for a drop."""
+        i = int(np.searchsorted(self.outages[:, 0], now, side="right")) - 1
+        if i < 0 or now >= self.outages[i, 1]:
+            return now
+        end = float(self.outages[i, 1])
+        if self._held_until != end:  # a new outage: its queue starts empty
+            self._held_until, self._held_packets, self._held_bytes = end, 0, 0
+        limit_packets, limit_bytes = self.limit_packets, self.limit_bytes
+        if (limit_packets is not None and self._held_packets + n_packets > limit_packets) or (
+            limit_bytes is not None and self._held_bytes + size_bytes > limit_bytes
+        ):
+            return -1.0
+        self._held_packets += n_packets
+        self._held_bytes += size_bytes
+        return end
 
     def _admit(self, served_now: float, start: float, n_packets: int, size_bytes: int) -> int:
         """How many of the message's packets fit in the drop-tail queue now."""

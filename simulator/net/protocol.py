@@ -33,6 +33,7 @@ class DropReason:
     POLICY_DROP_NEWEST = "queue_full_drop_newest"
     RETRIES_EXHAUSTED = "retries_exhausted"
     TOO_LARGE = "larger_than_budget"
+    BLOCKED_AT_EDGE = "queue_full_blocked"  # system mode: tracking cannot wait, the keyframe is not kept
 
 
 class KeyframeRecord:
@@ -95,14 +96,14 @@ class EdgeUploader:
         agent: int,
         config: ProtocolConfig,
         uplink: Link,
-        deliver: Callable[[KeyframeRecord, bool], None],
+        deliver: Callable[[KeyframeRecord, object, bool], None],
         fixed_bytes: int = 0,
     ) -> None:
         self.env = env
         self.agent = agent
         self.config = config
         self.uplink = uplink
-        self._deliver = deliver  # called at the cloud at arrival time: (record, corrupted)
+        self._deliver = deliver  # called at the cloud at arrival time: (record, payload sent, corrupted)
         self.budget_bytes = int(config.budget_mb * 1e6)
         self.max_count = config.max_queue_keyframes
         self.window = config.window
@@ -152,6 +153,10 @@ class EdgeUploader:
             self._drop(oldest, DropReason.POLICY_DROP_OLDEST)
         self._accept(seq, size_bytes, created_s, payload)
         return Offer.ACCEPTED
+
+    def refuse(self, seq: int, size_bytes: int, created_s: float, reason: str) -> None:
+        """Count a keyframe the producer could not hold (system mode under the block policy)."""
+        self._drop(self._new_record(seq, size_bytes, created_s, None), reason)
 
     def _fits(self, size_bytes: int) -> bool:
         if self.max_count is not None and len(self.queue) >= self.max_count:
@@ -224,7 +229,9 @@ class EdgeUploader:
         if attempt:
             stats.retransmissions += 1
         if fate is Fate.DELIVERED or fate is Fate.CORRUPTED:
-            env.timeout(arrival - now, (record, fate is Fate.CORRUPTED)).callbacks.append(self._arrived)
+            delay = arrival - now
+            value = (record, record.payload, fate is Fate.CORRUPTED)  # the bytes on the wire, even if dropped later
+            env.timeout(delay if delay > 0.0 else 0.0, value).callbacks.append(self._arrived)
         deadline = now + self._timeouts[attempt if attempt < 64 else 63]
         heapq.heappush(self._deadlines, (deadline, record.seq, attempt))
         if deadline < self._timer_at:
@@ -232,11 +239,12 @@ class EdgeUploader:
 
     def _arm(self, deadline: float) -> None:
         self._timer_at = deadline
-        self.env.timeout(deadline - self.env.now, deadline).callbacks.append(self._timer_fired)
+        delay = deadline - self.env.now
+        self.env.timeout(delay if delay > 0.0 else 0.0, deadline).callbacks.append(self._timer_fired)
 
     def _arrived(self, event: simpy.Event) -> None:
-        record, corrupted = event._value
-        self._deliver(record, corrupted)
+        record, payload, corrupted = event._value  # a processed Timeout's value
+        self._deliver(record, payload, corrupted)
 
     def _is_live(self, seq: int, attempt: int) -> KeyframeRecord | None:
         """The record if this (seq, attempt) is still the one in flight, else None (stale entry)."""
@@ -312,8 +320,17 @@ class ReceiverStats:
     acks_sent: int = 0
 
 
+Ingest = Callable[[KeyframeRecord, object, bool, Callable[[KeyframeRecord, bool], None]], None]
+
+
 class CloudReceiver:
-    """The cloud side of the protocol: insert each (agent, seq) once, ACK every good arrival."""
+    """The cloud side of the protocol: insert each (agent, seq) once, ACK every good arrival.
+
+    Link-only mode inserts on arrival. In system mode an `ingest(record, corrupted, done)` hook
+    decodes the real packet bytes that arrived (taking simulated time) and calls `done(record, ok)`; the ACK goes out
+    only after a successful decode and insert, and a packet that fails to decode is counted as
+    malformed and never ACKed (the edge resends it).
+    """
 
     def __init__(
         self,
@@ -321,41 +338,49 @@ class CloudReceiver:
         config: ProtocolConfig,
         downlinks: dict[int, Link],
         uploaders: dict[int, EdgeUploader],
-        accept: Callable[[KeyframeRecord], bool] | None = None,
+        ingest: Ingest | None = None,
         ack_delay_s: float = 0.0,
     ) -> None:
         self.env = env
         self.config = config
         self.downlinks = downlinks
         self.uploaders = uploaders
-        self._accept = accept  # system mode: decode + insert; returns False if the packet is malformed
+        self._ingest = ingest
         self.ack_delay_s = ack_delay_s
         self.inserted: set[tuple[int, int]] = set()
         self.stats = ReceiverStats()
         self.per_agent: defaultdict[int, ReceiverStats] = defaultdict(ReceiverStats)
 
-    def deliver(self, record: KeyframeRecord, corrupted: bool) -> None:
+    def deliver(self, record: KeyframeRecord, payload: object, corrupted: bool) -> None:
         stats, agent_stats = self.stats, self.per_agent[record.agent]
         stats.received += 1
         agent_stats.received += 1
-        if corrupted:
-            stats.malformed += 1
-            agent_stats.malformed += 1
+        if not corrupted and (record.agent, record.seq) in self.inserted:
+            self._duplicate(record)
+        elif self._ingest is not None:
+            self._ingest(record, payload, corrupted, self._ingested)
+        else:
+            self._ingested(record, not corrupted)
+
+    def _ingested(self, record: KeyframeRecord, ok: bool) -> None:
+        if not ok:
+            self.stats.malformed += 1
+            self.per_agent[record.agent].malformed += 1
             return
         key = (record.agent, record.seq)
-        if key in self.inserted:
-            stats.duplicates += 1
-            agent_stats.duplicates += 1
-        else:
-            if self._accept is not None and not self._accept(record):
-                stats.malformed += 1
-                agent_stats.malformed += 1
-                return
-            self.inserted.add(key)
-            record.inserted_s = self.env.now
-            stats.inserted += 1
-            agent_stats.inserted += 1
+        if key in self.inserted:  # two copies were decoding at once
+            self._duplicate(record)
+            return
+        self.inserted.add(key)
+        record.inserted_s = self.env.now
+        self.stats.inserted += 1
+        self.per_agent[record.agent].inserted += 1
         self.send_ack(record.agent, record.seq)
+
+    def _duplicate(self, record: KeyframeRecord) -> None:
+        self.stats.duplicates += 1
+        self.per_agent[record.agent].duplicates += 1
+        self.send_ack(record.agent, record.seq)  # our first ACK was lost: acknowledge again
 
     def send_ack(self, agent: int, seq: int) -> None:
         env = self.env
@@ -363,9 +388,10 @@ class CloudReceiver:
         fate, arrival = self.downlinks[agent].transmit(send_at, self.config.ack_size_bytes)
         self.stats.acks_sent += 1
         if fate is Fate.DELIVERED or fate is Fate.CORRUPTED:
-            event = env.timeout(arrival - env.now, value=(agent, seq, fate is Fate.CORRUPTED))
+            delay = arrival - env.now
+            event = env.timeout(delay if delay > 0.0 else 0.0, value=(agent, seq, fate is Fate.CORRUPTED))
             event.callbacks.append(self._ack_arrived)
 
     def _ack_arrived(self, event: simpy.Event) -> None:
-        agent, seq, corrupted = event._value
+        agent, seq, corrupted = event._value  # a processed Timeout's value
         self.uploaders[agent].on_ack(seq, corrupted)

@@ -1,6 +1,10 @@
 """Config models of the system layer: the synthetic keyframe source, edge memory, the cloud."""
 
+from enum import StrEnum
+from pathlib import Path
 from typing import Literal
+
+from pydantic import Field
 
 from simulator.config_types import NonNegativeFloat, PositiveFloat, PositiveInt, StrictModel
 
@@ -26,7 +30,35 @@ class MemoryConfig(StrictModel):
 
 
 class CloudConfig(StrictModel):
+    """The cloud server: its cores run packet decoding in parallel and the backend one keyframe at a
+    time (the graph and maps are shared state)."""
+
     ack_delay_ms: NonNegativeFloat = 0.0  # link-only mode: time from arrival to ACK
+    cores: PositiveInt = 8
+    speed: PositiveFloat = 1.0  # relative to the calibration host
+
+
+class EdgeConfig(StrictModel):
+    """Each agent's onboard computer. In local mode the backend shares these cores with tracking."""
+
+    cores: PositiveInt = 2
+    speed: PositiveFloat = 1.0  # relative to the calibration host (e.g. 0.3 for an embedded board)
+
+
+class Mode(StrEnum):
+    CLOUD_EDGE = "cloud_edge"  # tracking on the edge, backend in the cloud, keyframes over the links
+    LOCAL = "local"  # the whole pipeline on the edge device (the paper's single-device baseline)
+
+
+class Timing(StrEnum):
+    MODEL = "model"  # deterministic: the calibrated cost model
+    MEASURED = "measured"  # the wall time the real code took (not reproducible run to run)
+
+
+class TumSourceConfig(StrictModel):
+    """Real TUM RGB-D sequences, one per agent (directories in the TUM layout)."""
+
+    sequences: list[Path] = Field(min_length=1)
 
 
 class OutputConfig(StrictModel):

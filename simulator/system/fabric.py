@@ -1,7 +1,7 @@
 """Wiring of the network: per-agent (or per-cell shared) uplinks, per-agent downlinks, the edge
 uploaders and the cloud receiver, plus the recorders of Q_t, M_edge and link state."""
 
-from collections.abc import Callable, Generator
+from collections.abc import Generator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -10,7 +10,7 @@ import simpy
 
 from simulator.net.config import NetworkConfig, ProtocolConfig
 from simulator.net.link import Link
-from simulator.net.protocol import CloudReceiver, EdgeUploader, KeyframeRecord
+from simulator.net.protocol import CloudReceiver, EdgeUploader, Ingest, KeyframeRecord
 
 
 @dataclass
@@ -45,7 +45,7 @@ class NetworkFabric:
         run_seed: int,
         horizon_s: float,
         memories: dict[int, EdgeMemory],
-        accept: Callable[[KeyframeRecord], bool] | None = None,
+        ingest: Ingest | None = None,
         ack_delay_s: float = 0.0,
         base_dir: Path | None = None,
     ) -> None:
@@ -65,7 +65,7 @@ class NetworkFabric:
             for agent in range(n_agents)
         }
         self.uploaders: dict[int, EdgeUploader] = {}
-        self.receiver = CloudReceiver(env, protocol, self.downlinks, self.uploaders, accept, ack_delay_s)
+        self.receiver = CloudReceiver(env, protocol, self.downlinks, self.uploaders, ingest, ack_delay_s)
         for agent in range(n_agents):
             self.uploaders[agent] = EdgeUploader(
                 env, agent, protocol, uplink_of[agent], self.receiver.deliver, memories[agent].total(0)

@@ -127,3 +127,14 @@ def test_nothing_is_served_during_an_outage():
     fate, arrival = link.transmit(3.6, 100_000)  # the link is idle again after 3.5 s
     assert arrival == pytest.approx(3.7)
     assert link.is_off(2.0) and not link.is_off(3.0)
+
+
+def test_outage_without_rate_limit_holds_messages_until_it_ends_and_drops_beyond_the_limit():
+    link = Link(LinkConfig(delay_ms=10, queue={"packets": 10}, outages={"windows_s": [[1.0, 3.0]]}), 1, "up", 100)
+    assert link.transmit(0.5, 1500) == (Fate.DELIVERED, pytest.approx(0.51))
+    assert link.transmit(1.5, 6000) == (Fate.DELIVERED, pytest.approx(3.01))  # 4 packets held
+    assert link.backlog_packets(2.0) == 4 and link.backlog_bytes(2.0) == 6000
+    assert link.transmit(2.0, 9000)[0] is Fate.DELIVERED  # 10 packets held: the limit
+    assert link.transmit(2.5, 1500)[0] is Fate.QUEUE_FULL
+    assert link.transmit(3.5, 1500) == (Fate.DELIVERED, pytest.approx(3.51))
+    assert link.backlog_packets(3.5) == 0

@@ -1,0 +1,24 @@
+# Three agents in the extended 25 m x 52 m indoor scene: the two block loops of extended_2agents plus
+# an agent circling the perimeter corridors counter-clockwise: it drives the south corridor and the
+# southern halves of the east and west corridors the way agent 0 does, agent 1's corridors the other way.
+name: extended_3agents
+duration_s: 240.0
+seed: 1
+world:
+  scene: extended
+  camera: {width: 640, height: 480, rate_hz: 10.0, mount: {height_m: 0.45, pitch_deg: 5.0}}
+  depth_noise: {enabled: true, k_per_m: 0.0014}
+  rgb_noise: {enabled: false}
+  robots:
+    - name: south
+      waypoints_m: [[-9.25, -22.0], [9.25, -22.0], [9.25, 0.0], [-9.25, 0.0], [-9.25, -22.0]]
+      speed_mps: 0.45
+      turn_rate_dps: 30.0
+    - name: north
+      waypoints_m: [[9.25, 22.0], [9.25, 0.0], [-9.25, 0.0], [-9.25, 22.0], [9.25, 22.0]]
+      speed_mps: 0.45
+      turn_rate_dps: 30.0
+    - name: perimeter
+      waypoints_m: [[9.25, -12.0], [9.25, 22.0], [-9.25, 22.0], [-9.25, -22.0], [9.25, -22.0], [9.25, -12.0]]
+      speed_mps: 0.5
+      turn_rate_dps: 30.0

@@ -1,0 +1,7 @@
+# Paper Fig. 9 (jitter 300 ms +/- J, uniform), 2 agents, basic scene, 60 s.
+name: jitter
+experiment: jitter
+base: ../basic_2agents.yaml
+set: {duration_s: 60, link.uplink.delay_ms: 300}
+axes:
+  link.uplink.jitter_ms: [100, 200, 400, 600]

@@ -1,0 +1,32 @@
+"""`slamsim calibrate [SEQUENCE_DIR ...] [--out PATH]`: fit the compute-time cost model on this machine."""
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+
+from simulator.paths import shared_data_dir
+from simulator.slam.vocabulary import load_dbow2
+from simulator.system.calibration import calibrate
+from simulator.system.cost_model import DEFAULT_CALIBRATION
+
+
+def register(sub: Any) -> None:
+    parser = sub.add_parser("calibrate", help="time the real SLAM code and write the cost model's constants")
+    parser.add_argument("sequences", nargs="*", type=Path, help="TUM-layout sequences (default: shared TUM data)")
+    parser.add_argument("--out", type=Path, default=DEFAULT_CALIBRATION, help="calibration JSON to write")
+    parser.add_argument("--max-frames", type=int, default=None)
+    parser.set_defaults(handler=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    sequences = args.sequences or [shared_data_dir() / "tum" / "fr1_rpy_100"]
+    vocabulary = load_dbow2(shared_data_dir() / "vocabulary" / "small_voc.yml.gz")
+    console = Console()
+    with console.status("timing the frontend and the backend"):
+        model = calibrate(sequences, vocabulary, max_frames=args.max_frames)
+    model.save(args.out)
+    console.print(model.notes)
+    console.print(f"wrote {args.out}")
+    return 0

@@ -1,0 +1,64 @@
+"""A sweep's folder: one run folder per point keyed by its config hash, plus the sweep's own files.
+
+```
+<sweep dir>/sweep.json              the expanded sweep (experiment tag, axes, number of points)
+<sweep dir>/runs/<name>-<hash>/     run.json, timeseries.parquet, ... (written atomically by the runner)
+<sweep dir>/runs/<name>-<hash>/error.json   only when the point raised: its error and traceback
+<sweep dir>/summary.parquet, summary.csv
+```
+
+A point is done when its run.json exists with status completed or crashed (a crash *is* a result,
+e.g. local mode out of memory); a point with only error.json is retried on the next run.
+"""
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from simulator.experiment.sweep import SweepPoint
+from simulator.paths import results_dir
+
+DONE_STATUSES = ("completed", "crashed")
+
+
+def default_sweep_dir(sweep_name: str) -> Path:
+    """results/runs/sweeps/<name>/ (under results/runs/, which git ignores)."""
+    return results_dir() / "runs" / "sweeps" / sweep_name
+
+
+def write_json_atomically(path: Path, data: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(json.dumps(data, indent=2, sort_keys=False, default=str) + "\n")
+    os.replace(tmp, path)
+
+
+def read_json(path: Path) -> dict[str, Any] | None:
+    try:
+        data = json.loads(path.read_text())
+    except (FileNotFoundError, json.JSONDecodeError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+class SweepStore:
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+        self.runs = self.root / "runs"
+
+    def run_dir(self, point: SweepPoint) -> Path:
+        return self.runs / point.folder_name
+
+    def record(self, point: SweepPoint) -> dict[str, Any] | None:
+        return read_json(self.run_dir(point) / "run.json")
+
+    def error(self, point: SweepPoint) -> dict[str, Any] | None:
+        return read_json(self.run_dir(point) / "error.json")
+
+    def is_done(self, point: SweepPoint) -> bool:
+        record = self.record(point)
+        return record is not None and record.get("status") in DONE_STATUSES
+
+    def write_description(self, description: dict[str, Any]) -> None:
+        write_json_atomically(self.root / "sweep.json", description)

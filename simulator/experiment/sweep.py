@@ -1,0 +1,253 @@
+"""Sweep files: a base scenario plus parameter axes by dotted path, expanded into run points.
+
+```yaml
+name: link_bandwidth
+experiment: bandwidth              # which figure/table reads it (see Experiment)
+base: ../link/baseline_2agents.yaml  # relative to the sweep file
+set: {duration_s: 60, link.agents_per_cell: 2}   # overrides applied to every point
+axes:                              # dotted path -> values (or {name, values, labels})
+  link.uplink.bandwidth_mbps: [100, 50, 30]
+mode: grid                         # grid: cartesian product in file order; zip: axes side by side
+repeats: 1                         # > 1: repeat k runs with seed derived_seed(seed, "repeat", k)
+```
+
+The axis named `scenario` takes base scenario files as values (Table 5: one file per scene and
+agent count). Every point is validated while expanding, so a typo in an axis path is a `ConfigError`
+before anything runs.
+"""
+
+import itertools
+import json
+import math
+from dataclasses import dataclass
+from enum import StrEnum
+from pathlib import Path
+from typing import Any
+
+from pydantic import Field, ValidationError, field_validator, model_validator
+
+from simulator.config_types import PositiveInt, StrictModel
+from simulator.errors import ConfigError
+from simulator.experiment.config_errors import format_validation_error
+from simulator.experiment.scenario import (
+    Scenario,
+    config_hash,
+    load_raw_scenario,
+    read_yaml_mapping,
+    scenario_from_dict,
+)
+from simulator.rng import derived_seed
+
+SCENARIO_AXIS = "scenario"
+
+
+class Experiment(StrEnum):
+    """What a sweep reproduces; figures and tables find their sweeps by this tag."""
+
+    BANDWIDTH = "bandwidth"  # Fig. 8
+    DELAY = "delay"  # Fig. 9 (left)
+    JITTER = "jitter"  # Fig. 9 (right)
+    LOSS = "loss"  # Fig. 10
+    OUTAGE = "outage"  # Fig. 11 and Q_t / M_edge over time
+    LOOP_CLOSURE = "loop_closure"  # Fig. 12
+    STRESS = "stress"  # Table 6 and Q_t / M_edge over time
+    AGENTS_SCENE = "agents_scene"  # Table 5, Fig. 4 and 7
+    RUNTIME = "runtime"  # Table 1
+    SCALE = "scale"  # fleet runs (no paper figure)
+    OTHER = "other"
+
+
+class SweepMode(StrEnum):
+    GRID = "grid"
+    ZIP = "zip"
+
+
+class AxisSpec(StrictModel):
+    """One axis: the values set at `path`; `labels` name them in the summary (e.g. outage seconds for a
+    list of windows), `name` is the summary column (default: the last key of the path)."""
+
+    values: list[Any] = Field(min_length=1)
+    labels: list[Any] | None = None
+    name: str | None = None
+
+    @model_validator(mode="after")
+    def _labels_match(self) -> "AxisSpec":
+        if self.labels is not None and len(self.labels) != len(self.values):
+            raise ValueError(f"has {len(self.labels)} labels for {len(self.values)} values")
+        return self
+
+
+class SweepFile(StrictModel):
+    name: str
+    description: str = ""
+    experiment: Experiment = Experiment.OTHER
+    base: Path | None = None
+    set: dict[str, Any] = Field(default_factory=dict)
+    axes: dict[str, AxisSpec | list[Any]] = Field(default_factory=dict)
+    mode: SweepMode = SweepMode.GRID
+    repeats: PositiveInt = 1
+
+    @field_validator("name")
+    @classmethod
+    def _name_is_a_folder(cls, value: str) -> str:
+        if not value or "/" in value or value.startswith("."):
+            raise ValueError("must be a plain folder name")
+        return value
+
+    @model_validator(mode="after")
+    def _check(self) -> "SweepFile":
+        if self.base is None and SCENARIO_AXIS not in self.axes:
+            raise ValueError(f"needs a base scenario or a '{SCENARIO_AXIS}' axis")
+        if self.base is not None and SCENARIO_AXIS in self.axes:
+            raise ValueError(f"give either base or a '{SCENARIO_AXIS}' axis, not both")
+        if self.mode is SweepMode.ZIP:
+            lengths = {len(_spec(v).values) for v in self.axes.values()}
+            if len(lengths) > 1:
+                raise ValueError(f"mode zip needs axes of equal length, got lengths {sorted(lengths)}")
+        return self
+
+
+def _spec(axis: AxisSpec | list[Any]) -> AxisSpec:
+    return axis if isinstance(axis, AxisSpec) else AxisSpec(values=axis)
+
+
+@dataclass(frozen=True)
+class Axis:
+    path: str
+    name: str
+    values: tuple[Any, ...]
+    labels: tuple[Any, ...]
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    """One run of a sweep: where it comes from, its resolved scenario and the key of its folder."""
+
+    index: int
+    repeat: int
+    axis_values: dict[str, Any]  # axis name -> label (or the value itself)
+    scenario_file: Path
+    raw: dict[str, Any]  # the resolved scenario as a mapping (picklable, sent to workers)
+    seed: int
+    config_hash: str
+    scenario_name: str
+    source: str  # synthetic (link-only) | world | tum
+
+    @property
+    def folder_name(self) -> str:
+        return f"{self.scenario_name}-{self.config_hash}"
+
+
+@dataclass(frozen=True)
+class Sweep:
+    name: str
+    description: str
+    experiment: Experiment
+    source_file: Path
+    axes: tuple[Axis, ...]
+    mode: SweepMode
+    repeats: int
+    points: tuple[SweepPoint, ...]
+
+    def describe(self) -> dict[str, Any]:
+        """The sweep as written to sweep.json (figures read the experiment tag and axes from it)."""
+        return {
+            "name": self.name, "description": self.description, "experiment": str(self.experiment),
+            "source_file": str(self.source_file), "mode": str(self.mode), "repeats": self.repeats,
+            "axes": [{"path": a.path, "name": a.name, "values": list(a.values), "labels": list(a.labels)}
+                     for a in self.axes],
+            "points": len(self.points),
+        }
+
+
+def _label(value: Any) -> Any:
+    if value is None or isinstance(value, bool | int | float | str):
+        return value
+    return json.dumps(value, sort_keys=True)
+
+
+def _axes(spec: SweepFile, sweep_dir: Path) -> list[Axis]:
+    axes = []
+    for path, raw_axis in spec.axes.items():
+        axis = _spec(raw_axis)
+        values: list[Any] = list(axis.values)
+        default_labels: list[Any] = [_label(v) for v in values]
+        if path == SCENARIO_AXIS:
+            values = [str((sweep_dir / str(v)).resolve()) for v in values]
+            default_labels = [Path(str(v)).stem for v in axis.values]
+        labels = list(axis.labels) if axis.labels is not None else default_labels
+        axes.append(Axis(path, axis.name or path.split(".")[-1], tuple(values), tuple(labels)))
+    names = [a.name for a in axes]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"axis names repeat: {names} (give the axes distinct 'name's)")
+    return axes
+
+
+def _combinations(axes: list[Axis], mode: SweepMode) -> list[tuple[int, ...]]:
+    if not axes:
+        return [()]
+    if mode is SweepMode.ZIP:
+        return [tuple([i] * len(axes)) for i in range(len(axes[0].values))]
+    return list(itertools.product(*(range(len(a.values)) for a in axes)))
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read, validate and expand a sweep file into its points (every point's scenario validated)."""
+    path = Path(path)
+    raw = read_yaml_mapping(path)
+    try:
+        spec = SweepFile.model_validate(raw)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(path, SweepFile, exc)) from None
+    return expand_sweep(spec, path)
+
+
+def expand_sweep(spec: SweepFile, source_file: Path) -> Sweep:
+    sweep_dir = source_file.parent
+    axes = _axes(spec, sweep_dir)
+    points: list[SweepPoint] = []
+    for combo in _combinations(axes, spec.mode):
+        overrides = dict(spec.set)
+        scenario_file = (sweep_dir / spec.base).resolve() if spec.base is not None else None
+        axis_values: dict[str, Any] = {}
+        for axis, i in zip(axes, combo, strict=True):
+            axis_values[axis.name] = axis.labels[i]
+            if axis.path == SCENARIO_AXIS:
+                scenario_file = Path(axis.values[i])
+            else:
+                overrides[axis.path] = axis.values[i]
+        assert scenario_file is not None  # the schema demands a base or a scenario axis
+        for repeat in range(spec.repeats):
+            points.append(_point(len(points), repeat, spec.repeats, axis_values, scenario_file, overrides, source_file))
+    return Sweep(
+        name=spec.name, description=spec.description, experiment=spec.experiment, source_file=source_file,
+        axes=tuple(axes), mode=spec.mode, repeats=spec.repeats, points=tuple(points),
+    )
+
+
+def _point(
+    index: int, repeat: int, repeats: int, axis_values: dict[str, Any], scenario_file: Path,
+    overrides: dict[str, Any], source_file: Path,
+) -> SweepPoint:
+    raw = load_raw_scenario(scenario_file, overrides)
+    if repeats > 1:
+        raw["seed"] = derived_seed(int(raw.get("seed", 0)), "repeat", repeat)
+    where = f"{source_file} (point {index}: {_describe(axis_values)})"
+    scenario: Scenario = scenario_from_dict(raw, where)
+    return SweepPoint(
+        index=index, repeat=repeat, axis_values=dict(axis_values), scenario_file=scenario_file, raw=raw,
+        seed=scenario.seed, config_hash=config_hash(scenario), scenario_name=scenario.name,
+        source=str(scenario.source),
+    )
+
+
+def _describe(axis_values: dict[str, Any]) -> str:
+    return ", ".join(f"{k}={v}" for k, v in axis_values.items()) or "base"
+
+
+def scenario_of(point: SweepPoint) -> Scenario:
+    return scenario_from_dict(point.raw, point.scenario_file)
+
+
+def is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)

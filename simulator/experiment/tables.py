@@ -1,0 +1,150 @@
+"""Paper Tables 1, 5 and 6 as Markdown and CSV, ours beside the paper's numbers.
+
+Each table is a DataFrame with a `source` column (`ours` / `paper`); the Markdown shows ours first,
+then the paper's, with a note when our side has no results yet (e.g. link-only results carry no APE).
+"""
+
+import math
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from simulator.experiment.figures.common import FigureRef, Notes, SweepData, fmt, of_experiment
+
+# Table 1: runtime on TUM sequences, (dataset, mode, total runtime s, median tracking s, mean tracking s).
+PAPER_TABLE_1 = [
+    ("freiburg1_desk", "cloud", 23.9218, 0.0163, 0.0170), ("freiburg1_desk", "local", 43.8943, 0.0236, 0.0254),
+    ("freiburg1_desk2", "cloud", 25.7752, 0.0138, 0.0144), ("freiburg1_desk2", "local", 42.3488, 0.0226, 0.0234),
+    ("freiburg1_room", "cloud", 55.3761, 0.0139, 0.0154), ("freiburg1_room", "local", 151.327, 0.0197, 0.0208),
+    ("freiburg2_rpy", "cloud", 132.515, 0.0235, 0.0232), ("freiburg2_rpy", "local", 281.557, 0.0301, 0.0295),
+    ("freiburg2_xyz", "cloud", 145.695, 0.0148, 0.0154), ("freiburg2_xyz", "local", 230.095, 0.0217, 0.0231),
+    ("freiburg2_pioneer_slam3", "cloud", 135.001, 0.0130, 0.0162),
+    ("freiburg2_pioneer_slam3", "local", 192.120, 0.0260, 0.0238),
+]
+# Table 5: (method, scene, agents, agent 1, agent 2, agent 3, overall) in metres; None = "Fail" or "-".
+PAPER_TABLE_5 = [
+    ("Proposed", "basic", 2, 0.019, 0.032, None, 0.025), ("Proposed", "basic", 3, 0.026, 0.040, 0.017, 0.028),
+    ("Proposed", "extended", 2, 0.041, 0.047, None, 0.044), ("Proposed", "extended", 3, 0.049, 0.042, 0.059, 0.049),
+    ("Swarm-SLAM", "basic", 2, 0.116, 0.165, None, 0.138), ("Swarm-SLAM", "basic", 3, 0.044, 0.229, 0.161, 0.134),
+    ("Swarm-SLAM", "extended", 2, 0.129, 0.156, None, 0.142),
+    ("Swarm-SLAM", "extended", 3, 0.120, 0.127, 0.174, 0.140),
+    ("CCM-SLAM", "basic", 2, 0.308, 0.282, None, 0.299), ("CCM-SLAM", "basic", 3, 0.057, 0.119, 0.107, 0.092),
+    ("CCM-SLAM", "extended", 2, None, 0.318, None, 0.318), ("CCM-SLAM", "extended", 3, None, None, None, None),
+]
+# Table 6: (mode, maximum number of keyframes, status, failure cause).
+PAPER_TABLE_6 = [("local", 1067, "crashed", "out of memory"), ("cloud_edge", 2511, "completed", None)]
+RUNTIME_KEYS = ("total_runtime_s", "runtime_total_s")
+
+
+def markdown(frame: pd.DataFrame, digits: int = 3) -> str:
+    if frame.empty:
+        return "_no rows_\n"
+    header = "| " + " | ".join(str(c) for c in frame.columns) + " |"
+    rule = "|" + "|".join("---" for _ in frame.columns) + "|"
+    rows = ["| " + " | ".join(fmt(v, digits) for v in row) + " |" for row in frame.itertuples(index=False)]
+    return "\n".join([header, rule, *rows]) + "\n"
+
+
+def _write(frame: pd.DataFrame, md_text: str, out: Path, stem: str) -> tuple[Path, Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    md, csv = out / f"{stem}.md", out / f"{stem}.csv"
+    md.write_text(md_text)
+    frame.to_csv(csv, index=False)
+    return md, csv
+
+
+def _value(row: pd.Series, key: str) -> Any:
+    value = row.get(key)
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return None
+    return value
+
+
+def _first(row: pd.Series, keys: tuple[str, ...]) -> Any:
+    for key in keys:
+        if (value := _value(row, key)) is not None:
+            return value
+    return None
+
+
+def table_1(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRef]:
+    ours = []
+    for sweep in of_experiment(sweeps, "runtime"):
+        for _, row in sweep.done.iterrows():
+            median, mean = _value(row, "tracking_ms_median"), _value(row, "tracking_ms_mean")
+            ours.append(("ours", str(row["scenario"]), str(row.get("mode", row.get(sweep.x, "-"))),
+                         _first(row, RUNTIME_KEYS), None if median is None else median / 1000,
+                         None if mean is None else mean / 1000))
+    columns = ["source", "sequence", "mode", "total_runtime_s", "median_tracking_s", "mean_tracking_s"]
+    ours_frame = pd.DataFrame(ours, columns=columns)
+    paper = pd.DataFrame([("paper", *r) for r in PAPER_TABLE_1], columns=columns)
+    text = "# Table 1: runtime, edge (local) vs cloud\n\n## Ours\n\n"
+    if ours_frame.empty or ours_frame[columns[3:]].isna().all().all():
+        text += "_n/a: no runtime sweep results with tracking-time metrics yet (the SLAM system adds them)._\n"
+        notes.add("Table 1: no runtime results with tracking-time metrics; paper values only")
+    else:
+        text += markdown(ours_frame.drop(columns="source"), 4)
+    text += "\n## Paper (TUM sequences; cloud total runtime 44.6 % lower on average)\n\n"
+    text += markdown(paper.drop(columns="source"), 4)
+    md, _ = _write(pd.concat([ours_frame, paper], ignore_index=True), text, out, "table1_runtime")
+    return [FigureRef("table1", md, "Table 1: total runtime and tracking time per frame, local vs cloud-edge", "table")]
+
+
+def _scene_of(label: str) -> str:
+    return "extended" if label.startswith("extended") else "basic" if label.startswith("basic") else label
+
+
+def table_5(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRef]:
+    columns = ["source", "method", "scene", "agents", "agent_1_m", "agent_2_m", "agent_3_m", "overall_m"]
+    ours = []
+    for sweep in of_experiment(sweeps, "agents_scene"):
+        for _, row in sweep.done.iterrows():
+            label = str(row.get(sweep.x, row["scenario"]))
+            agents = sum(1 for i in range(16) if _value(row, f"agent{i}_keyframes_generated") is not None)
+            ape = [_value(row, f"agent{i}_ape_rmse_cloud_m") for i in range(3)]
+            valid = [a for a in ape if a is not None]
+            overall = math.sqrt(sum(a * a for a in valid) / len(valid)) if valid else None
+            ours.append(("ours", "slamsim", _scene_of(label), agents, *ape, overall))
+    ours_frame = pd.DataFrame(ours, columns=columns)
+    paper = pd.DataFrame([("paper", *r) for r in PAPER_TABLE_5], columns=columns)
+    text = "# Table 5: per-agent cloud APE RMSE by scene and number of agents\n\n"
+    text += "Overall = root mean square of the per-agent RMSE values (as in the paper).\n\n## Ours beside the paper's\n\n"
+    if ours_frame.empty or ours_frame["overall_m"].isna().all():
+        text += "_n/a: no agents_scene results with APE yet (link-only results carry none)._\n\n"
+        notes.add("Table 5: no agents_scene results with APE; paper values only")
+    else:
+        proposed = {(s, a): o for m, s, a, *_, o in PAPER_TABLE_5 if m == "Proposed"}
+        side = ours_frame.drop(columns=["source", "method"]).copy()
+        side["paper_overall_m"] = [proposed.get((s, a)) for s, a in zip(side["scene"], side["agents"], strict=True)]
+        text += markdown(side)
+    text += "\n## Paper (all methods; '-' = Fail or no agent)\n\n" + markdown(paper.drop(columns="source"))
+    md, _ = _write(pd.concat([ours_frame, paper], ignore_index=True), text, out, "table5_ape")
+    return [FigureRef("table5", md, "Table 5: per-agent and overall cloud APE RMSE, basic/extended x 2/3 agents",
+                      "table")]
+
+
+def table_6(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRef]:
+    columns = ["source", "run", "mode", "max_keyframes", "status", "failure_cause", "q_max", "m_edge_max_mb"]
+    ours = []
+    for sweep in of_experiment(sweeps, "stress"):
+        for _, row in sweep.done.iterrows():
+            mode = str(row["mode"]) if "mode" in row and _value(row, "mode") else (
+                "cloud_edge (link-only)" if sweep.link_only else "-")
+            keyframes = _first(row, ("keyframes_processed", "keyframes_generated"))
+            m_edge = _value(row, "m_edge_max_bytes")
+            ours.append(("ours", f"{sweep.name} {sweep.x}={row.get(sweep.x)}", mode, keyframes, row["status"],
+                         _value(row, "failure_cause"), _value(row, "q_max"),
+                         None if m_edge is None else m_edge / 1e6))
+    ours_frame = pd.DataFrame(ours, columns=columns)
+    paper = pd.DataFrame([("paper", "paper", m, k, s, c, None, None) for m, k, s, c in PAPER_TABLE_6], columns=columns)
+    text = "# Table 6: long-horizon stress test under one memory budget\n\n## Ours\n\n"
+    if ours_frame.empty:
+        text += "_n/a: no stress sweep results._\n"
+        notes.add("Table 6: no stress results; paper values only")
+    else:
+        text += markdown(ours_frame.drop(columns="source"), 1)
+    text += "\n## Paper\n\n" + markdown(paper.drop(columns=["source", "run", "q_max", "m_edge_max_mb"]))
+    md, _ = _write(pd.concat([ours_frame, paper], ignore_index=True), text, out, "table6_stress")
+    return [FigureRef("table6", md, "Table 6: keyframes reached, status and failure cause, local vs cloud-edge "
+                                    "(paper: local crashes out of memory at 1,067, cloud-edge completes 2,511)", "table")]

@@ -1,0 +1,347 @@
+"""The cloud backend: keyframe database, loop closure, pose graph (eq. 4), occupancy grids, fusion.
+
+Frames. Agent 0's odometry frame is the global frame. Every other agent starts in its own odometry frame
+(its first keyframe gets a tight prior at its edge pose there) and is "anchored" by its first accepted
+inter-agent loop with an anchored agent: that loop gives T_G_A = T_G_q Z^-1 ... (see `_anchor`), the
+agent's nodes are moved by T_G_A, its first-keyframe prior is dropped (the loop now holds it), and the
+whole graph is re-optimised in batch. Loops between two unanchored agents wait until one is anchored.
+Until anchored, an agent's poses and grid stay in its own frame and its grid is not fused.
+
+Per keyframe (`process`): one odometry between-factor to the nearest earlier keyframe of the same
+tracking segment (the nearest later one if it arrived first; a new segment starts with a weak prior at
+the edge pose instead), loop detection, one iSAM2 step with only the new factors, a batch optimisation
+after an accepted loop, then the map: the keyframe's depth scan is ray-cast into its agent's grid at the
+optimised pose, or, after an accepted loop, the grids of the affected agents are rebuilt from all their
+keyframes at the optimised poses (loop-triggered reconstruction).
+"""
+
+import logging
+from dataclasses import dataclass, field
+
+import gtsam
+import numpy as np
+
+from simulator.slam.backend_config import BackendConfig
+from simulator.slam.bow_database import BowDatabase
+from simulator.slam.fusion import fuse_grids
+from simulator.slam.keyframe import Keyframe
+from simulator.slam.keyframe_db import KeyframeDatabase, KeyframeRecord, keypoint_points
+from simulator.slam.loop_closure import LoopDetector, LoopResult
+from simulator.slam.map_io import OccupancyMap, map_from_probability
+from simulator.slam.occupancy import InverseSensorModel, OccupancyGrid, depth_points_cam
+from simulator.slam.pose_graph import FactorSpec, PoseGraph, pose_key, sigmas6
+from simulator.slam.vocabulary import Vocabulary
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class BackendWork:
+    """Work done for one keyframe, for the compute-time cost model."""
+
+    bow_words: int = 0
+    bow_postings: int = 0
+    candidates_scored: int = 0
+    candidates_verified: int = 0
+    descriptor_pairs: int = 0
+    ransac_iterations: int = 0
+    graph_nodes: int = 0  # nodes in the graph after the step
+    graph_factors: int = 0
+    new_factors: int = 0
+    variables_reeliminated: int = 0
+    batch_optimization: bool = False
+    batch_iterations: int = 0
+    grid_cells_updated: int = 0
+    keyframes_reintegrated: int = 0
+
+
+@dataclass
+class ProcessReport:
+    agent_id: int
+    seq: int
+    processed: bool  # False if this keyframe had been processed before (nothing done)
+    work: BackendWork = field(default_factory=BackendWork)
+    loops: list[LoopResult] = field(default_factory=list)
+    intra_accepted: int = 0
+    inter_accepted: int = 0
+    intra_rejected: int = 0
+    inter_rejected: int = 0
+    anchored_agents: list[int] = field(default_factory=list)  # agents tied into the global frame now
+
+
+@dataclass
+class FusedMap:
+    prob: np.ndarray  # rows = y (row 0 lowest), p_unknown where no agent observed
+    origin_xy: tuple[float, float]  # lower-left corner in the global frame
+    resolution_m: float
+
+    def to_map(self, p_unknown: float = -1.0) -> OccupancyMap:
+        return map_from_probability(self.prob, self.resolution_m, self.origin_xy, p_unknown)
+
+
+class CloudBackend:
+    def __init__(self, config: BackendConfig, vocabulary: Vocabulary) -> None:
+        self.config = config
+        self.vocabulary = vocabulary
+        self.keyframes = KeyframeDatabase()
+        self.bow_db = BowDatabase(vocabulary.n_words)
+        self.detector = LoopDetector(config, self.keyframes, self.bow_db)
+        self.graph = PoseGraph(
+            kernel=config.robust_kernel, kernel_width=config.robust_kernel_width,
+            relinearize_threshold=config.isam2_relinearize_threshold,
+            batch_max_iterations=config.batch_max_iterations, batch_relative_tol=config.batch_relative_error_tol,
+            gnc_inlier_threshold=config.gnc_inlier_threshold,
+        )
+        self.model = InverseSensorModel(config.l_occ, config.l_free, config.l_prior, config.l_min, config.l_max,
+                                        config.delta_m)
+        self._grids: dict[int, OccupancyGrid] = {}
+        self._anchors: dict[int, np.ndarray] = {0: np.eye(4)}  # agent -> T_global_odom
+        self._priors: dict[int, list[tuple[int, int, bool]]] = {}  # agent -> [(spec index, seq, strong)]
+        self._pending_inter: list[LoopResult] = []
+        self._loops = {"intra": 0, "inter": 0}
+        self._fused: FusedMap | None = None
+        self._fused_dirty = True
+
+    # ------------------------------------------------------------------------------ insertion
+    def insert(self, kf: Keyframe) -> bool:
+        """Store a keyframe once; False (nothing stored) for a duplicate (agent_id, seq)."""
+        if (kf.agent_id, kf.seq) in self.keyframes:
+            return False
+        cfg = self.config
+        intr = kf.intrinsics
+        bow, nodes = self.vocabulary.transform_with_nodes(kf.descriptors, cfg.match_level)
+        scan = depth_points_cam(kf.depth_m, intr.fx, intr.fy, intr.cx, intr.cy, cfg.pixel_stride,
+                                cfg.min_depth_m, min(cfg.max_depth_m, cfg.max_range_m))
+        record = KeyframeRecord(
+            entry=len(self.keyframes), agent_id=kf.agent_id, seq=kf.seq, timestamp_s=float(kf.timestamp_s),
+            segment=kf.segment, intrinsics=intr, pose_odom_cam=np.array(kf.pose_world_cam, dtype=np.float64),
+            keypoints_uv=np.asarray(kf.keypoints_uv, dtype=np.float32),
+            descriptors=np.ascontiguousarray(kf.descriptors, dtype=np.uint8),
+            points_cam=keypoint_points(kf, cfg.min_depth_m, cfg.max_depth_m),
+            bow=bow, desc_nodes=nodes, scan_cam=scan,
+            rgb=kf.rgb.copy() if cfg.store_images else None,
+            depth_m=kf.depth_m.copy() if cfg.store_images else None,
+        )
+        self.keyframes.add(record)
+        self.bow_db.add(record.bow)
+        return True
+
+    # ------------------------------------------------------------------------------ processing
+    def process(self, kf: Keyframe) -> ProcessReport:
+        """Loop detection, graph update and map update for an inserted keyframe (inserts it if needed)."""
+        self.insert(kf)
+        record = self.keyframes.get(kf.agent_id, kf.seq)
+        assert record is not None
+        report = ProcessReport(kf.agent_id, kf.seq, processed=not record.in_graph)
+        if record.in_graph:
+            return report
+        w = report.work
+        self._add_to_graph(record)
+        self.keyframes.mark_in_graph(record)
+        stats = self.graph.update()  # iSAM2 with only this keyframe's node and factor
+        w.new_factors, w.variables_reeliminated = stats.new_factors, stats.variables_reeliminated
+        accepted: list[LoopResult] = []
+        if self.config.loop_closure:
+            q = self.detector.query(record)
+            for name in ("bow_words", "bow_postings", "candidates_scored", "candidates_verified",
+                         "descriptor_pairs", "ransac_iterations"):
+                setattr(w, name, getattr(q.work, name))
+            report.loops = q.results
+            for res in q.results:
+                if res.accepted:
+                    accepted.append(res)
+                elif res.inter_agent:
+                    report.inter_rejected += 1
+                else:
+                    report.intra_rejected += 1
+        initial = self._apply_loops(accepted, report)
+        if initial is not None and (self.config.batch_after_loop or report.anchored_agents):
+            # An anchoring moves an agent's nodes, which only a restart from new values can do.
+            batch = self.graph.optimize_batch(initial)
+            w.batch_optimization, w.batch_iterations = True, batch.iterations
+            w.new_factors += len(accepted)
+        elif accepted:
+            stats = self.graph.update()
+            w.new_factors += stats.new_factors
+            w.variables_reeliminated += stats.variables_reeliminated
+        w.graph_nodes, w.graph_factors = self.graph.n_nodes, self.graph.n_factors
+        if accepted and self.config.reconstruct_after_loop:
+            agents = {r.query[0] for r in accepted} | {r.candidate[0] for r in accepted} | set(self._anchors)
+            for agent in sorted(agents):
+                cells, n = self._rebuild_grid(agent)
+                w.grid_cells_updated += cells
+                w.keyframes_reintegrated += n
+        else:
+            w.grid_cells_updated += self._integrate(record)
+        self._fused_dirty = True
+        return report
+
+    def _add_to_graph(self, rec: KeyframeRecord) -> None:
+        cfg = self.config
+        key = pose_key(rec.agent_id, rec.seq)
+        same = [r for r in self.keyframes.agent_records(rec.agent_id)
+                if r.in_graph and r.segment == rec.segment and r.seq != rec.seq]
+        earlier = [r for r in same if r.seq < rec.seq]
+        later = [r for r in same if r.seq > rec.seq]
+        anchor = self._anchors.get(rec.agent_id, np.eye(4))
+        if earlier or later:
+            nb = max(earlier, key=lambda r: r.seq) if earlier else min(later, key=lambda r: r.seq)
+            z = np.linalg.inv(nb.pose_odom_cam) @ rec.pose_odom_cam  # nb -> rec
+            nb_key = pose_key(nb.agent_id, nb.seq)
+            self.graph.add_node(key, self.graph.pose(nb_key) @ z)
+            self.graph.add_factor(FactorSpec("odom", (nb_key, key), z,
+                                             sigmas6(cfg.odom_sigma_rot_rad, cfg.odom_sigma_trans_m)))
+            return
+        first_of_agent = not any(r.in_graph for r in self.keyframes.agent_records(rec.agent_id))
+        strong = first_of_agent and (rec.agent_id == 0 or rec.agent_id not in self._anchors)
+        prior = anchor @ rec.pose_odom_cam
+        self.graph.add_node(key, prior)
+        sig = (sigmas6(cfg.prior_sigma_rot_rad, cfg.prior_sigma_trans_m) if strong
+               else sigmas6(cfg.segment_prior_sigma_rot_rad, cfg.segment_prior_sigma_trans_m))
+        idx = self.graph.add_factor(FactorSpec("prior", (key,), prior, sig, tag=f"agent{rec.agent_id}"))
+        self._priors.setdefault(rec.agent_id, []).append((idx, rec.seq, strong))
+
+    # ------------------------------------------------------------------------------ loops and frames
+    def _loop_spec(self, res: LoopResult) -> FactorSpec:
+        cfg = self.config
+        assert res.relative_pose is not None
+        return FactorSpec("loop", (pose_key(*res.candidate), pose_key(*res.query)), res.relative_pose,
+                          sigmas6(cfg.loop_sigma_rot_rad, cfg.loop_sigma_trans_m), robust=True)
+
+    def _apply_loops(self, accepted: list[LoopResult], report: ProcessReport) -> gtsam.Values | None:
+        """Add accepted loops; returns the initial values for the batch step (None without a loop)."""
+        if not accepted:
+            return None
+        moved_values = None
+        for res in accepted:
+            a, b = res.candidate[0], res.query[0]
+            kind = "inter" if a != b else "intra"
+            if kind == "intra" or (a in self._anchors and b in self._anchors):
+                self.graph.add_factor(self._loop_spec(res))
+            elif a not in self._anchors and b not in self._anchors:
+                self._pending_inter.append(res)  # both in their own frames: wait for an anchor
+            else:
+                moved_values = self._anchor(res, report)
+            self._loops[kind] += 1
+            if kind == "inter":
+                report.inter_accepted += 1
+            else:
+                report.intra_accepted += 1
+        # Pending loops whose agents got anchored in the meantime.
+        progress = True
+        while progress and self._pending_inter:
+            progress = False
+            for res in list(self._pending_inter):
+                a, b = res.candidate[0], res.query[0]
+                if a in self._anchors and b in self._anchors:
+                    self.graph.add_factor(self._loop_spec(res))
+                elif a in self._anchors or b in self._anchors:
+                    moved_values = self._anchor(res, report)
+                else:
+                    continue
+                self._pending_inter.remove(res)
+                progress = True
+        return moved_values if moved_values is not None else self.graph.current_values()
+
+    def _anchor(self, res: LoopResult, report: ProcessReport) -> gtsam.Values:
+        """Tie the unanchored agent of an inter-agent loop into the global frame."""
+        cand, query = res.candidate, res.query
+        assert res.relative_pose is not None
+        est = self.graph.current_values()
+        if cand[0] in self._anchors:  # query agent is new: T_G_q = T_G_c Z
+            new, t_g_node = query[0], self.graph.pose(pose_key(*cand)) @ res.relative_pose
+            t_own_node = est.atPose3(pose_key(*query)).matrix()
+        else:  # candidate agent is new: T_G_c = T_G_q Z^-1
+            new, t_g_node = cand[0], self.graph.pose(pose_key(*query)) @ np.linalg.inv(res.relative_pose)
+            t_own_node = est.atPose3(pose_key(*cand)).matrix()
+        transform = t_g_node @ np.linalg.inv(t_own_node)  # own (graph) frame -> global
+        self._anchors[new] = transform @ self._anchors.get(new, np.eye(4))
+        cfg = self.config
+        old = self._priors.get(new, [])
+        self.graph.remove_factors([idx for idx, _, _ in old])
+        self._priors[new] = []
+        for _, seq, strong in old:  # drop the first-keyframe prior, re-express segment priors globally
+            if strong:
+                continue
+            rec = self.keyframes.get(new, seq)
+            assert rec is not None
+            key = pose_key(new, seq)
+            prior = self._anchors[new] @ rec.pose_odom_cam
+            idx = self.graph.add_factor(FactorSpec(
+                "prior", (key,), prior, sigmas6(cfg.segment_prior_sigma_rot_rad, cfg.segment_prior_sigma_trans_m),
+                tag=f"agent{new}"))
+            self._priors[new].append((idx, seq, False))
+        self.graph.add_factor(self._loop_spec(res))
+        keys = [pose_key(new, r.seq) for r in self.keyframes.agent_records(new) if r.in_graph]
+        report.anchored_agents.append(new)
+        logger.info("agent %d anchored in the global frame by loop %s -> %s", new, cand, query)
+        return self.graph.transformed_estimate(keys, transform)
+
+    # ------------------------------------------------------------------------------ maps
+    def _grid(self, agent: int) -> OccupancyGrid:
+        g = self._grids.get(agent)
+        if g is None:
+            g = self._grids[agent] = OccupancyGrid(self.config.resolution_m, self.model)
+        return g
+
+    def _integrate(self, rec: KeyframeRecord, pose: np.ndarray | None = None) -> int:
+        cfg = self.config
+        t = self.graph.pose(pose_key(rec.agent_id, rec.seq)) if pose is None else pose
+        pts = rec.scan_cam.astype(np.float64) @ t[:3, :3].T + t[:3, 3]
+        return self._grid(rec.agent_id).integrate_points(pts, t[:3, 3], cfg.z_min_m, cfg.z_max_m, cfg.max_range_m)
+
+    def _rebuild_grid(self, agent: int) -> tuple[int, int]:
+        grid = self._grid(agent)
+        grid.reset()
+        est = self.graph.estimate()
+        cells = n = 0
+        for rec in self.keyframes.agent_records(agent):
+            if rec.in_graph:
+                cells += self._integrate(rec, est.atPose3(pose_key(agent, rec.seq)).matrix())
+                n += 1
+        return cells, n
+
+    def rebuild_maps(self) -> int:
+        """Re-project every agent's grid from the current optimised poses; returns keyframes integrated."""
+        total = sum(self._rebuild_grid(a)[1] for a in list(self._grids))
+        self._fused_dirty = True
+        return total
+
+    def agent_grid(self, agent_id: int) -> OccupancyGrid:
+        """The agent's log-odds grid (global frame once anchored, else its own odometry frame)."""
+        return self._grid(agent_id)
+
+    def fused_grid(self) -> FusedMap:
+        """Algorithm 1 over the grids of the agents anchored in the global frame."""
+        if self._fused is None or self._fused_dirty:
+            grids = [self._grids[a] for a in sorted(self._grids) if a in self._anchors]
+            prob, box = fuse_grids(grids, self.config.p_unknown)
+            res = self.config.resolution_m
+            origin = (box[0] * res, box[1] * res) if box is not None else (0.0, 0.0)
+            self._fused = FusedMap(prob, origin, res)
+            self._fused_dirty = False
+        return self._fused
+
+    # ------------------------------------------------------------------------------ queries
+    def optimized_poses(self, agent_id: int) -> dict[int, tuple[float, np.ndarray]]:
+        """seq -> (timestamp_s, 4x4 camera-to-world) in the global frame (own frame if not anchored)."""
+        est = self.graph.estimate()
+        return {r.seq: (r.timestamp_s, est.atPose3(pose_key(agent_id, r.seq)).matrix())
+                for r in self.keyframes.agent_records(agent_id) if r.in_graph}
+
+    def agent_frame_anchored(self, agent_id: int) -> bool:
+        return agent_id in self._anchors
+
+    def anchor_transform(self, agent_id: int) -> np.ndarray | None:
+        """T_global_odom of an anchored agent (its odometry frame in the global frame)."""
+        t = self._anchors.get(agent_id)
+        return None if t is None else t.copy()
+
+    @property
+    def loops_accepted(self) -> dict[str, int]:
+        return dict(self._loops)
+
+    def memory_bytes(self) -> int:
+        """Bytes held: keyframe records, BoW index, pose graph, grids."""
+        return int(self.keyframes.nbytes() + self.bow_db.nbytes() + self.graph.nbytes()
+                   + sum(g.nbytes() for g in self._grids.values()))

@@ -1,0 +1,98 @@
+"""ORB feature extraction with grid bucketing, so features spread over the whole image.
+
+OpenCV's ORB picks the strongest corners globally, which on textured patches leaves the rest of the image
+empty and makes PnP poorly conditioned. Here ORB detects 1.5 times the budget, the image is split in a
+`grid_cols` x `grid_rows` grid, every cell keeps its strongest corners up to an equal quota, and the
+remaining budget goes to the strongest leftovers anywhere. A weak image is retried with a lower FAST
+threshold.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from simulator.slam.frontend_config import FrontendConfig
+
+
+@dataclass
+class Features:
+    uv: np.ndarray  # (N, 2) float32 pixel coordinates
+    descriptors: np.ndarray  # (N, 32) uint8
+    octave: np.ndarray  # (N,) int32 pyramid level
+
+    def __len__(self) -> int:
+        return len(self.uv)
+
+    @staticmethod
+    def empty() -> Features:
+        return Features(np.zeros((0, 2), np.float32), np.zeros((0, 32), np.uint8), np.zeros(0, np.int32))
+
+
+def to_gray(rgb: np.ndarray) -> np.ndarray:
+    """(H, W, 3) RGB or (H, W) grey uint8 -> (H, W) grey uint8."""
+    if rgb.ndim == 2:
+        return rgb
+    return cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+
+
+def bucket_select(
+    uv: np.ndarray, response: np.ndarray, width: int, height: int, cols: int, rows: int, n: int
+) -> np.ndarray:
+    """Indices of at most `n` corners: an equal quota per grid cell by response, the rest by response."""
+    if len(uv) <= n:
+        return np.arange(len(uv))
+    cx = np.clip((uv[:, 0] * cols / width).astype(np.int64), 0, cols - 1)
+    cy = np.clip((uv[:, 1] * rows / height).astype(np.int64), 0, rows - 1)
+    cell = cy * cols + cx
+    quota = max(1, n // (cols * rows))
+    # sort by cell, then by decreasing response; rank within each cell
+    order = np.lexsort((-response, cell))
+    sorted_cell = cell[order]
+    first = np.searchsorted(sorted_cell, sorted_cell, side="left")
+    rank = np.arange(len(order)) - first
+    chosen = order[rank < quota]
+    if len(chosen) < n:
+        rest = order[rank >= quota]
+        rest = rest[np.argsort(-response[rest], kind="stable")][: n - len(chosen)]
+        chosen = np.concatenate([chosen, rest])
+    elif len(chosen) > n:
+        chosen = chosen[np.argsort(-response[chosen], kind="stable")][:n]
+    return np.sort(chosen)
+
+
+class OrbExtractor:
+    """Grid-bucketed ORB (OpenCV) with a fixed budget of `n_features` per frame."""
+
+    def __init__(self, config: FrontendConfig) -> None:
+        self.config = config
+        self._detector = cv2.ORB.create(
+            nfeatures=(3 * config.n_features) // 2,
+            scaleFactor=config.orb_scale_factor,
+            nlevels=config.orb_levels,
+            fastThreshold=config.orb_fast_threshold,
+        )
+        self._weak_detector = cv2.ORB.create(
+            nfeatures=(3 * config.n_features) // 2,
+            scaleFactor=config.orb_scale_factor,
+            nlevels=config.orb_levels,
+            fastThreshold=config.orb_min_fast_threshold,
+        )
+        self.scale_sigma = config.orb_scale_factor ** np.arange(config.orb_levels)  # pixel noise per level
+
+    def extract(self, gray: np.ndarray) -> Features:
+        cfg = self.config
+        # one detectAndCompute (a separate compute() would build the pyramid a second time)
+        keypoints, descriptors = self._detector.detectAndCompute(gray, None)
+        if len(keypoints) < cfg.n_features:
+            keypoints, descriptors = self._weak_detector.detectAndCompute(gray, None)
+        if descriptors is None or not keypoints:
+            return Features.empty()
+        uv = np.array([kp.pt for kp in keypoints], dtype=np.float32).reshape(-1, 2)
+        response = np.array([kp.response for kp in keypoints], dtype=np.float32)
+        octave = np.array([kp.octave for kp in keypoints], dtype=np.int32)
+        height, width = gray.shape[:2]
+        keep = bucket_select(uv, response, width, height, cfg.grid_cols, cfg.grid_rows, cfg.n_features)
+        return Features(uv[keep], np.ascontiguousarray(descriptors[keep], dtype=np.uint8), octave[keep])

@@ -1,0 +1,447 @@
+"""The edge frontend: ORB RGB-D visual odometry against a sliding-window local map, keyframe selection.
+
+Per frame (`Frontend.track`):
+
+1. Grid-bucketed ORB features; the depth image gives each feature a measured depth (0 = none).
+2. Constant-velocity prediction of the pose; the local map's points (last W keyframes, world frame) are
+   projected with it and matched to features within `match_radius_px` (guided matching). Too few matches
+   fall back to brute-force matching against the whole window.
+3. PnP RANSAC (OpenCV EPnP, seeded RNG) from the predicted pose, then robust motion-only Gauss-Newton
+   over all matches with reprojection and depth residuals (`simulator.slam.pose`), after a second guided
+   search in a small radius around the RANSAC pose has collected the matches.
+4. Tracking is lost when fewer than `min_inliers` survive or the pose jumps more than
+   `max_frame_translation_m`. Then relocalization is tried (brute force against the window, RANSAC from
+   scratch), on this frame and on the next ones; the pose is held meanwhile (`tracked` False). A frame
+   that is recovered is flagged `relocalized`. After `max_lost_frames` lost frames that had enough
+   features, a new segment starts: the local map is cleared, the pose stays at the last estimate (no
+   silent jump) and the frame becomes the first keyframe of the new segment, flagged `new_segment` and
+   carrying the new `segment` id, so the backend knows there is no odometry link between segments.
+5. Keyframe rule of the paper (`keyframe_selection`): translation > Δd_th, rotation > Δθ_th, or inlier
+   ratio < τ_track. The inlier ratio is n_inliers / n_features: the fraction of this frame's features
+   explained by the local map, which falls as the view leaves the window's keyframes.
+
+With `distortion` given (real TUM data), keypoints are undistorted right after extraction (depth is read
+at the original pixel, where it is registered), so map points, PnP and the keypoints a keyframe carries
+all follow the pinhole `intrinsics`. Nothing here reads ground truth; the odometry frame is
+`initial_pose` at the first frame.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import asdict, dataclass
+
+import cv2
+import numpy as np
+
+from simulator.slam.camera import CameraIntrinsics
+from simulator.slam.features import Features, OrbExtractor, to_gray
+from simulator.slam.frontend_config import FrontendConfig
+from simulator.slam.keyframe import Keyframe
+from simulator.slam.keyframe_selection import KeyframeReason, KeyframeRule
+from simulator.slam.local_map import LocalMap, WindowKeyframe
+from simulator.slam.matching import Matches, brute_force_match, guided_match
+from simulator.slam.pose import pnp_ransac, refine_pose
+
+log = logging.getLogger(__name__)
+
+SECOND_PASS_RADIUS_PX = 5.0  # guided search radius around the refined pose's projections
+
+
+@dataclass
+class TrackingWork:
+    """Operation counts of one `track` call, for the compute-time cost model."""
+
+    features_extracted: int = 0
+    map_points_projected: int = 0
+    descriptors_compared: int = 0  # guided-search Hamming distances
+    bruteforce_pairs: int = 0  # brute-force Hamming distances
+    ransac_iterations: int = 0
+    pnp_points: int = 0
+    refine_iterations: int = 0  # Gauss-Newton iterations over all refinement rounds
+    map_points_created: int = 0
+
+    def as_dict(self) -> dict[str, int]:
+        return asdict(self)
+
+
+@dataclass
+class FrameResult:
+    index: int
+    timestamp_s: float
+    pose_world_cam: np.ndarray  # (4, 4) camera-to-world in the odometry frame
+    tracked: bool
+    inlier_ratio: float  # n_inliers / n_features
+    n_features: int
+    n_matches: int
+    n_inliers: int
+    is_keyframe: bool
+    keyframe: Keyframe | None
+    keyframe_reason: KeyframeReason
+    relocalized: bool
+    new_segment: bool
+    segment: int
+    used_bruteforce: bool
+    work: TrackingWork
+
+
+@dataclass
+class _Estimate:
+    T_wc: np.ndarray
+    n_matches: int
+    n_inliers: int
+    used_bruteforce: bool
+    inlier_feature_idx: np.ndarray  # features explained by the local map ...
+    inlier_map_idx: np.ndarray  # ... and the map points (indices into LocalMap.arrays()) they match
+
+
+class Frontend:
+    """Edge visual odometry of one agent. Not thread-safe; one instance per agent."""
+
+    def __init__(
+        self,
+        config: FrontendConfig,
+        intrinsics: CameraIntrinsics,
+        agent_id: int = 0,
+        initial_pose: np.ndarray | None = None,
+        distortion: np.ndarray | None = None,
+        rolling_shutter_readout_s: float = 0.0,
+    ) -> None:
+        self.config = config
+        # OpenCV (k1, k2, p1, p2, k3) of the RGB camera, or None for an ideal pinhole (rendered data)
+        self.distortion = None if distortion is None else np.asarray(distortion, dtype=np.float64).reshape(-1)
+        if rolling_shutter_readout_s < 0:
+            raise ValueError(f"rolling_shutter_readout_s must be >= 0, got {rolling_shutter_readout_s}")
+        self.rolling_shutter_readout_s = float(rolling_shutter_readout_s)  # first-to-last row time [s], 0 = global
+        self.intrinsics = intrinsics
+        self.agent_id = agent_id
+        self._K = intrinsics.matrix
+        self._extractor = OrbExtractor(config)
+        self._rule = KeyframeRule(config.kf_translation_m, config.kf_rotation_deg, config.tau_track)
+        self.local_map = LocalMap(config.window_keyframes)
+        pose = np.eye(4) if initial_pose is None else np.asarray(initial_pose, dtype=np.float64)
+        if pose.shape != (4, 4):
+            raise ValueError(f"initial_pose must be 4x4, got shape {pose.shape}")
+        self._pose = pose.copy()
+        self._velocity: np.ndarray | None = None  # T_prev_cur of the last two tracked frames ...
+        self._velocity_dt = 0.0  # ... and the time between them [s]
+        self._last_timestamp_s: float | None = None
+        self._last_kf_pose = pose.copy()
+        self._next_seq = 0
+        self._segment = 0
+        self._frame_index = 0
+        self._ever_started = False
+        self._lost_frames = 0  # consecutive frames neither tracked nor relocalized
+
+    # ------------------------------------------------------------------ public API
+    @property
+    def pose_world_cam(self) -> np.ndarray:
+        return self._pose.copy()
+
+    @property
+    def segment(self) -> int:
+        return self._segment
+
+    @property
+    def keyframes_made(self) -> int:
+        return self._next_seq
+
+    def window_bytes(self) -> int:
+        """Bytes held by the sliding window (W · m_win of eq. 1): map points, descriptors, poses."""
+        return self.local_map.nbytes
+
+    def track(self, rgb: np.ndarray, depth_m: np.ndarray, timestamp_s: float) -> FrameResult:
+        cfg = self.config
+        work = TrackingWork()
+        feats = self._extractor.extract(to_gray(rgb))
+        work.features_extracted = len(feats)
+        z = self._feature_depth(feats, depth_m)  # depth is registered to the (distorted) RGB pixels
+        if self.distortion is not None and len(feats) > 0:
+            undistorted = cv2.undistortPoints(feats.uv.reshape(-1, 1, 2), self._K, self.distortion, P=self._K)
+            feats.uv = np.asarray(undistorted).reshape(-1, 2).astype(np.float32)
+        if self.rolling_shutter_readout_s > 0 and self._velocity is not None and self._velocity_dt > 0 and len(feats):
+            feats.uv = self._rolling_shutter_correct(feats.uv, self._velocity, self._velocity_dt)
+        index = self._frame_index
+        self._frame_index += 1
+
+        est: _Estimate | None = None
+        relocalized = new_segment = False
+        if len(self.local_map) > 0:
+            if self._lost_frames == 0:
+                est = self._track_window(feats, z, timestamp_s, work)
+            if est is None:
+                est = self._relocalize(feats, z, work)
+                relocalized = est is not None
+            elif self._lost_frames > 0:
+                relocalized = True
+            if relocalized:
+                log.info("frame %d (t=%.3f): relocalized against the window", index, timestamp_s)
+
+        reason = KeyframeReason.none
+        can_start = int((z > 0).sum()) >= cfg.min_inliers
+        if est is not None:
+            tracked = True
+            self._lost_frames = 0
+            dt = timestamp_s - self._last_timestamp_s if self._last_timestamp_s is not None else 0.0
+            self._velocity = np.linalg.inv(self._pose) @ est.T_wc if dt > 0 and not relocalized else None
+            self._velocity_dt = dt
+            self._pose = est.T_wc
+            inlier_ratio = est.n_inliers / max(1, len(feats))
+            reason = self._rule.decide(self._last_kf_pose, self._pose, inlier_ratio)
+        elif len(self.local_map) == 0 or (can_start and self._lost_frames >= cfg.max_lost_frames):
+            # (re)start: the very first frame defines the odometry frame; after a loss the pose is held
+            tracked = can_start and not self._ever_started
+            inlier_ratio = 1.0 if tracked else 0.0
+            self._velocity = None
+            if len(self.local_map) > 0:
+                self.local_map.clear()
+                self._segment += 1
+                log.warning("frame %d (t=%.3f): tracking lost, starting segment %d", index, timestamp_s, self._segment)
+            if can_start:
+                reason = KeyframeReason.first
+                new_segment = self._ever_started
+                self._ever_started = True
+                self._lost_frames = 0
+        else:
+            # lost: hold the pose, keep the window and try to relocalize on the next frames
+            tracked = False
+            inlier_ratio = 0.0
+            self._velocity = None
+            self._lost_frames += 1
+            log.info("frame %d (t=%.3f): tracking lost (%d frame(s))", index, timestamp_s, self._lost_frames)
+
+        self._last_timestamp_s = float(timestamp_s)
+        keyframe = None
+        if reason is not KeyframeReason.none:
+            keyframe = self._make_keyframe(rgb, depth_m, timestamp_s, feats, z, est, work)
+        return FrameResult(
+            index=index,
+            timestamp_s=float(timestamp_s),
+            pose_world_cam=self._pose.copy(),
+            tracked=tracked,
+            inlier_ratio=float(inlier_ratio),
+            n_features=len(feats),
+            n_matches=est.n_matches if est else 0,
+            n_inliers=est.n_inliers if est else 0,
+            is_keyframe=keyframe is not None,
+            keyframe=keyframe,
+            keyframe_reason=reason,
+            relocalized=relocalized,
+            new_segment=new_segment,
+            segment=self._segment,
+            used_bruteforce=est.used_bruteforce if est else False,
+            work=work,
+        )
+
+    # ------------------------------------------------------------------ internals
+    def _rolling_shutter_correct(self, uv: np.ndarray, velocity: np.ndarray, velocity_dt: float) -> np.ndarray:
+        """Move keypoints to where a global shutter at the middle row would have seen them.
+
+        Row v is read (v / H - 1/2) * readout seconds after the middle row; under the constant-velocity
+        model the camera has turned by omega times that, so the bearing seen at row v is rotated back by
+        it (first order, rotation only: at 1-2 m the translation part is negligible).
+        """
+        rvec, _ = cv2.Rodrigues(velocity[:3, :3])
+        omega = np.asarray(rvec).reshape(3) / velocity_dt  # [rad/s] in the camera frame
+        delta = (uv[:, 1].astype(np.float64) / self.intrinsics.height - 0.5) * self.rolling_shutter_readout_s
+        K = self._K
+        bearing = np.stack([(uv[:, 0] - K[0, 2]) / K[0, 0], (uv[:, 1] - K[1, 2]) / K[1, 1], np.ones(len(uv))], axis=1)
+        w = delta[:, None] * omega[None, :]
+        corrected = bearing + np.cross(w, bearing)  # R(delta * omega) @ b, first order
+        z = corrected[:, 2]
+        u = K[0, 0] * corrected[:, 0] / z + K[0, 2]
+        v = K[1, 1] * corrected[:, 1] / z + K[1, 2]
+        return np.stack([u, v], axis=1).astype(np.float32)
+
+    def _feature_depth(self, feats: Features, depth_m: np.ndarray) -> np.ndarray:
+        if len(feats) == 0:
+            return np.zeros(0)
+        h, w = depth_m.shape[:2]
+        u = np.clip(np.rint(feats.uv[:, 0]).astype(np.int64), 0, w - 1)
+        v = np.clip(np.rint(feats.uv[:, 1]).astype(np.int64), 0, h - 1)
+        z = depth_m[v, u].astype(np.float64)
+        ok = np.isfinite(z) & (z >= self.config.min_depth_m) & (z <= self.config.max_depth_m)
+        r = self.config.depth_patch_radius_px
+        if r > 0:
+            # reject depth discontinuities: a corner on an occluding edge gets a mixed, unreliable depth
+            offs = np.arange(-r, r + 1)
+            pv = np.clip(v[:, None, None] + offs[None, :, None], 0, h - 1)
+            pu = np.clip(u[:, None, None] + offs[None, None, :], 0, w - 1)
+            patch = depth_m[pv, pu].reshape(len(z), -1).astype(np.float64)
+            valid = patch > 0
+            lo = np.where(valid, patch, np.inf).min(axis=1)
+            hi = np.where(valid, patch, -np.inf).max(axis=1)
+            ok &= (hi - lo) <= self.config.depth_patch_max_rel * z
+        return np.where(ok, z, 0.0)
+
+    def _project_window(self, T_cw: np.ndarray, points_w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        Xc = points_w @ T_cw[:3, :3].T + T_cw[:3, 3]
+        front = Xc[:, 2] > self.config.min_depth_m
+        idx = np.flatnonzero(front)
+        uv = self.intrinsics.project(Xc[idx])
+        margin = 2.0
+        inside = (
+            (uv[:, 0] >= -margin)
+            & (uv[:, 0] < self.intrinsics.width + margin)
+            & (uv[:, 1] >= -margin)
+            & (uv[:, 1] < self.intrinsics.height + margin)
+        )
+        return uv[inside], idx[inside]
+
+    def _guided(self, T_cw: np.ndarray, feats: Features, radius: float, work: TrackingWork) -> Matches:
+        cfg = self.config
+        points, desc, _ = self.local_map.arrays()
+        proj, idx = self._project_window(T_cw, points)
+        work.map_points_projected += len(idx)
+        m = guided_match(proj, idx, desc, feats.uv, feats.descriptors, radius, cfg.match_max_hamming, cfg.match_ratio)
+        work.descriptors_compared += m.pairs_compared
+        return m
+
+    def _bruteforce(self, feats: Features, work: TrackingWork) -> Matches:
+        _, desc, _ = self.local_map.arrays()
+        m = brute_force_match(feats.descriptors, desc, self.config.match_max_hamming, self.config.bf_ratio)
+        work.bruteforce_pairs += m.pairs_compared
+        return m
+
+    def _ransac(
+        self, feats: Features, matches: Matches, guess_T_cw: np.ndarray | None, iterations: int, work: TrackingWork
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """PnP RANSAC; returns (T_cw, inlier mask over matches) or None."""
+        cfg = self.config
+        points, _, _ = self.local_map.arrays()
+        work.pnp_points += len(matches)
+        ransac = pnp_ransac(
+            points[matches.map_idx], feats.uv[matches.feature_idx].astype(np.float64), self._K, guess_T_cw,
+            iterations, cfg.ransac_reprojection_px, cfg.ransac_confidence, cfg.rng_seed + self._frame_index,
+        )
+        work.ransac_iterations += ransac.iterations
+        if not ransac.ok or len(ransac.inliers) < cfg.min_inliers // 2:
+            return None
+        mask = np.zeros(len(matches), bool)
+        mask[ransac.inliers] = True
+        return ransac.T_cw, mask
+
+    def _refine(
+        self, feats: Features, z: np.ndarray, matches: Matches, T_cw: np.ndarray, init: np.ndarray, work: TrackingWork
+    ) -> tuple[np.ndarray, np.ndarray]:
+        cfg = self.config
+        points, _, _ = self.local_map.arrays()
+        f = matches.feature_idx
+        ref = refine_pose(
+            T_cw, points[matches.map_idx], feats.uv[f].astype(np.float64), self._extractor.scale_sigma[feats.octave[f]],
+            z[f], self._K, cfg.depth_baseline_m, init, cfg.refine_rounds, cfg.refine_iterations,
+        )
+        work.refine_iterations += ref.iterations
+        return ref.T_cw, ref.inlier_mask
+
+    def _estimate(
+        self, feats: Features, z: np.ndarray, matches: Matches, guess_T_cw: np.ndarray | None, iterations: int,
+        used_bf: bool, work: TrackingWork,
+    ) -> _Estimate | None:
+        """RANSAC on `matches`, a second guided search at the RANSAC pose, robust refinement, checks."""
+        cfg = self.config
+        found = self._ransac(feats, matches, guess_T_cw, iterations, work)
+        if found is None:
+            return None
+        T_cw, mask = found
+        again = self._guided(T_cw, feats, SECOND_PASS_RADIUS_PX, work)
+        if len(again) >= max(cfg.min_inliers, int(mask.sum())):
+            T_ref, mask_ref = self._refine(feats, z, again, T_cw, np.ones(len(again), bool), work)
+            if mask_ref.sum() >= mask.sum():
+                T_cw, mask, matches = T_ref, mask_ref, again
+            else:
+                T_cw, mask = self._refine(feats, z, matches, T_cw, mask, work)
+        else:
+            T_cw, mask = self._refine(feats, z, matches, T_cw, mask, work)
+        n_inliers = int(mask.sum())
+        if not self._accept(T_cw, n_inliers):
+            return None
+        return _Estimate(
+            np.linalg.inv(T_cw), len(matches), n_inliers, used_bf, matches.feature_idx[mask], matches.map_idx[mask]
+        )
+
+    def _accept(self, T_cw: np.ndarray, n_inliers: int) -> bool:
+        if n_inliers < self.config.min_inliers:
+            return False
+        jump = np.linalg.norm(np.linalg.inv(T_cw)[:3, 3] - self._pose[:3, 3])
+        return bool(jump <= self.config.max_frame_translation_m)
+
+    def _predict(self, timestamp_s: float) -> np.ndarray:
+        """Constant-velocity prediction of the camera-to-world pose at `timestamp_s`."""
+        if self._velocity is None or self._last_timestamp_s is None or self._velocity_dt <= 0:
+            return self._pose
+        f = float(np.clip((timestamp_s - self._last_timestamp_s) / self._velocity_dt, 0.0, 3.0))
+        rvec, _ = cv2.Rodrigues(self._velocity[:3, :3])
+        step = np.eye(4)
+        step[:3, :3], _ = cv2.Rodrigues(rvec * f)
+        step[:3, 3] = self._velocity[:3, 3] * f
+        return self._pose @ step
+
+    def _track_window(self, feats: Features, z: np.ndarray, timestamp_s: float, work: TrackingWork) -> _Estimate | None:
+        cfg = self.config
+        if len(feats) < cfg.min_inliers:
+            return None
+        pred_wc = self._predict(timestamp_s)
+        pred_cw = np.linalg.inv(pred_wc)
+        matches = self._guided(pred_cw, feats, cfg.match_radius_px, work)
+        used_bf = False
+        if len(matches) < cfg.min_guided_matches:
+            matches = self._guided(pred_cw, feats, 2.0 * cfg.match_radius_px, work)
+        if len(matches) < cfg.min_guided_matches:
+            matches = self._bruteforce(feats, work)
+            used_bf = True
+        return self._estimate(feats, z, matches, pred_cw, cfg.ransac_iterations, used_bf, work)
+
+    def _relocalize(self, feats: Features, z: np.ndarray, work: TrackingWork) -> _Estimate | None:
+        cfg = self.config
+        if len(feats) < cfg.min_inliers:
+            return None
+        matches = self._bruteforce(feats, work)
+        if len(matches) < cfg.min_inliers:
+            return None
+        return self._estimate(feats, z, matches, None, cfg.reloc_ransac_iterations, True, work)
+
+    def _make_keyframe(
+        self, rgb: np.ndarray, depth_m: np.ndarray, timestamp_s: float, feats: Features, z: np.ndarray,
+        est: _Estimate | None, work: TrackingWork,
+    ) -> Keyframe:
+        pose = self._pose.copy()
+        new = z > 0
+        if est is not None and len(est.inlier_map_idx):
+            points, _, _ = self.local_map.arrays()
+            kept_feat, kept_map = est.inlier_feature_idx, est.inlier_map_idx
+            kept_pts = points[kept_map].astype(np.float32)
+            new[kept_feat] = False
+        else:
+            kept_feat = np.zeros(0, np.int64)
+            kept_map = np.zeros(0, np.int64)
+            kept_pts = np.zeros((0, 3), np.float32)
+        pts_c = self.intrinsics.backproject(feats.uv[new].astype(np.float64), z[new])
+        pts_w = (pts_c @ pose[:3, :3].T + pose[:3, 3]).astype(np.float32)
+        self.local_map.remove_points(kept_map)
+        owned = np.concatenate([kept_feat, np.flatnonzero(new)])
+        self.local_map.add(
+            WindowKeyframe(
+                seq=self._next_seq,
+                pose_world_cam=pose.copy(),
+                points_w=np.concatenate([kept_pts, pts_w]),
+                descriptors=feats.descriptors[owned].copy(),
+                octave=feats.octave[owned].astype(np.int8),
+            )
+        )
+        work.map_points_created = len(pts_w)
+        kf = Keyframe(
+            agent_id=self.agent_id,
+            seq=self._next_seq,
+            timestamp_s=float(timestamp_s),
+            intrinsics=self.intrinsics,
+            pose_world_cam=pose,
+            rgb=np.ascontiguousarray(rgb, dtype=np.uint8).copy(),
+            depth_m=np.ascontiguousarray(depth_m, dtype=np.float32).copy(),
+            keypoints_uv=feats.uv.copy(),
+            descriptors=feats.descriptors.copy(),
+            segment=self._segment,
+        )
+        self._next_seq += 1
+        self._last_kf_pose = pose
+        return kf

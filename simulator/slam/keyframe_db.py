@@ -1,0 +1,114 @@
+"""The cloud's global keyframe database: one record per (agent, seq), inserted once.
+
+A record keeps what the backend needs after the packet is gone: the edge pose, ORB keypoints and
+descriptors, each keypoint's 3D point in the camera frame (from the depth image, NaN without a reading),
+the BoW vector, and the depth scan (sub-sampled 3D points) that re-projects into the occupancy grid after
+a loop. RGB and the full depth image are kept only if asked (`store_images`).
+"""
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from simulator.slam.camera import CameraIntrinsics
+from simulator.slam.keyframe import Keyframe
+from simulator.slam.vocabulary import BowVector
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class KeyframeRecord:
+    entry: int  # insertion index, also the BoW database entry id
+    agent_id: int
+    seq: int
+    timestamp_s: float
+    segment: int
+    intrinsics: CameraIntrinsics
+    pose_odom_cam: np.ndarray  # (4, 4) the edge's estimate in the agent's odometry frame
+    keypoints_uv: np.ndarray  # (N, 2) float32
+    descriptors: np.ndarray  # (N, 32) uint8
+    points_cam: np.ndarray  # (N, 3) float32, NaN where the keypoint has no depth
+    bow: BowVector
+    desc_nodes: np.ndarray  # (N,) vocabulary node of each descriptor at the matching level
+    scan_cam: np.ndarray  # (M, 3) float32 depth points for the occupancy grid
+    rgb: np.ndarray | None = None
+    depth_m: np.ndarray | None = None
+    in_graph: bool = False
+
+    def nbytes(self) -> int:
+        arrays = [self.pose_odom_cam, self.keypoints_uv, self.descriptors, self.points_cam, self.scan_cam,
+                  self.desc_nodes, self.bow.words, self.bow.weights]
+        if self.rgb is not None:
+            arrays.append(self.rgb)
+        if self.depth_m is not None:
+            arrays.append(self.depth_m)
+        return int(sum(a.nbytes for a in arrays)) + 128
+
+
+def keypoint_points(kf: Keyframe, min_depth_m: float, max_depth_m: float) -> np.ndarray:
+    """3D camera-frame point of each keypoint from the depth image (nearest pixel), NaN if invalid."""
+    uv = np.asarray(kf.keypoints_uv, dtype=np.float64).reshape(-1, 2)
+    out = np.full((len(uv), 3), np.nan, dtype=np.float32)
+    if len(uv) == 0:
+        return out
+    h, w = kf.depth_m.shape
+    u = np.clip(np.rint(uv[:, 0]).astype(int), 0, w - 1)
+    v = np.clip(np.rint(uv[:, 1]).astype(int), 0, h - 1)
+    z = kf.depth_m[v, u].astype(np.float64)
+    ok = np.isfinite(z) & (z > min_depth_m) & (z < max_depth_m)
+    out[ok] = kf.intrinsics.backproject(uv[ok], z[ok]).astype(np.float32)
+    return out
+
+
+@dataclass
+class KeyframeDatabase:
+    records: list[KeyframeRecord] = field(default_factory=list)
+    _by_key: dict[tuple[int, int], int] = field(default_factory=dict)
+    _agent: list[int] = field(default_factory=list)
+    _seq: list[int] = field(default_factory=list)
+    _time: list[float] = field(default_factory=list)
+    _in_graph: list[bool] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+    def __contains__(self, key: tuple[int, int]) -> bool:
+        return key in self._by_key
+
+    def get(self, agent_id: int, seq: int) -> KeyframeRecord | None:
+        i = self._by_key.get((agent_id, seq))
+        return None if i is None else self.records[i]
+
+    def add(self, record: KeyframeRecord) -> bool:
+        key = (record.agent_id, record.seq)
+        if key in self._by_key:
+            return False
+        if record.entry != len(self.records):
+            raise ValueError(f"record entry {record.entry} != next index {len(self.records)}")
+        self._by_key[key] = record.entry
+        self.records.append(record)
+        self._agent.append(record.agent_id)
+        self._seq.append(record.seq)
+        self._time.append(record.timestamp_s)
+        self._in_graph.append(False)
+        return True
+
+    def mark_in_graph(self, record: KeyframeRecord) -> None:
+        record.in_graph = True
+        self._in_graph[record.entry] = True
+
+    def columns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(agent, seq, timestamp, in_graph) arrays over entries, for vectorised candidate filtering."""
+        return (np.asarray(self._agent), np.asarray(self._seq), np.asarray(self._time),
+                np.asarray(self._in_graph, dtype=bool))
+
+    def agent_records(self, agent_id: int) -> list[KeyframeRecord]:
+        return [r for r in self.records if r.agent_id == agent_id]
+
+    def agents(self) -> list[int]:
+        return sorted(set(self._agent))
+
+    def nbytes(self) -> int:
+        return sum(r.nbytes() for r in self.records) + 64 * len(self.records)

@@ -1,0 +1,222 @@
+"""Loop detection: BoW candidate retrieval, then geometric verification by ORB matching + PnP RANSAC.
+
+Candidates for a query keyframe are database entries already in the pose graph that are
+- of the same agent, at least `min_keyframe_gap` keyframes and `min_time_gap_s` seconds older (so the
+  recent past, which trivially looks alike, cannot close a loop), or
+- of another agent (any time), if `inter_agent_loops`;
+and score at least `min_score` (DBoW2 L1). The best `max_candidates` are verified in score order and at
+most one loop per (query, candidate agent) is accepted.
+
+Verification matches the query's descriptors to the candidate's (2-NN ratio test, Hamming bound; by
+default only within the same vocabulary node at `match_level`, as ORB-SLAM's SearchByBoW), lifts
+the candidate's matched keypoints to 3D with its depth, and solves PnP RANSAC for the query camera in the
+candidate camera frame. The loop is accepted with at least `min_inliers` inliers; its measurement is
+Z = T_cand^-1 T_query (camera to camera), the between-factor of eq. 4.
+"""
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from simulator.slam.backend_config import BackendConfig
+from simulator.slam.bow_database import BowDatabase
+from simulator.slam.keyframe_db import KeyframeDatabase, KeyframeRecord
+from simulator.slam.vocabulary import hamming
+
+logger = logging.getLogger(__name__)
+
+PNP_SAMPLE_SIZE = 5  # OpenCV's minimal set for the default (iterative) PnP RANSAC model
+
+
+@dataclass
+class LoopResult:
+    query: tuple[int, int]  # (agent, seq)
+    candidate: tuple[int, int]
+    score: float
+    accepted: bool
+    reason: str  # "ok" or why rejected
+    matches: int = 0
+    inliers: int = 0
+    relative_pose: np.ndarray | None = None  # Z = T_cand^-1 T_query (4x4) when accepted
+
+    @property
+    def inter_agent(self) -> bool:
+        return self.query[0] != self.candidate[0]
+
+
+@dataclass
+class LoopQueryWork:
+    bow_words: int = 0
+    bow_postings: int = 0
+    candidates_scored: int = 0
+    candidates_verified: int = 0
+    descriptor_pairs: int = 0  # query x candidate descriptors compared
+    ransac_iterations: int = 0
+
+
+@dataclass
+class LoopQuery:
+    results: list[LoopResult] = field(default_factory=list)
+    work: LoopQueryWork = field(default_factory=LoopQueryWork)
+
+
+def ransac_iterations(inlier_ratio: float, confidence: float, max_iterations: int, sample: int = PNP_SAMPLE_SIZE) -> int:
+    """Iterations adaptive RANSAC needs (OpenCV's RANSACUpdateNumIters), capped at the maximum."""
+    w = min(max(inlier_ratio, 0.0), 1.0)
+    if w >= 1.0:
+        return 1
+    denom = 1.0 - w**sample
+    if w <= 0.0 or denom >= 1.0:
+        return max_iterations
+    n = math.log(1.0 - confidence) / math.log(denom)
+    return int(min(max_iterations, max(1, math.ceil(n))))
+
+
+def match_descriptors(query: np.ndarray, train: np.ndarray, ratio: float, max_hamming: int) -> np.ndarray:
+    """(M, 2) index pairs (query, train) passing the 2-NN ratio test and the distance bound, one per train."""
+    if len(query) < 2 or len(train) < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
+    pairs = []
+    dist = []
+    for m in matcher.knnMatch(query, train, k=2):
+        if len(m) == 2 and m[0].distance < ratio * m[1].distance and m[0].distance <= max_hamming:
+            pairs.append((m[0].queryIdx, m[0].trainIdx))
+            dist.append(m[0].distance)
+    if not pairs:
+        return np.zeros((0, 2), dtype=np.int64)
+    arr = np.array(pairs, dtype=np.int64)
+    # keep the closest query per train descriptor
+    order = np.argsort(np.array(dist), kind="stable")
+    _, first = np.unique(arr[order, 1], return_index=True)
+    return arr[order[np.sort(first)]]
+
+
+def match_by_nodes(
+    query: np.ndarray, query_nodes: np.ndarray, train: np.ndarray, train_nodes: np.ndarray, ratio: float,
+    max_hamming: int,
+) -> tuple[np.ndarray, int]:
+    """BoW-guided matching (ORB-SLAM's SearchByBoW): compare only descriptors under the same vocabulary
+    node; ratio test against the second best in that node (a lone candidate passes it); one match per
+    train descriptor (the closest). Returns ((M, 2) pairs (query, train), descriptor pairs compared)."""
+    if len(query) == 0 or len(train) == 0:
+        return np.zeros((0, 2), dtype=np.int64), 0
+    order_t = np.argsort(train_nodes, kind="stable")
+    sorted_nodes = train_nodes[order_t]
+    start = np.searchsorted(sorted_nodes, query_nodes, side="left")
+    count = np.searchsorted(sorted_nodes, query_nodes, side="right") - start
+    total = int(count.sum())
+    if total == 0:
+        return np.zeros((0, 2), dtype=np.int64), 0
+    qi = np.repeat(np.arange(len(query)), count)
+    offsets = np.cumsum(count) - count
+    ti = order_t[np.repeat(start, count) + (np.arange(total) - np.repeat(offsets, count))]
+    dist = hamming(query[qi], train[ti])
+    order = np.argsort(qi * 512 + dist, kind="stable")  # per query, closest first (dist <= 256)
+    qi, ti, dist = qi[order], ti[order], dist[order]
+    first = np.ones(total, dtype=bool)
+    first[1:] = qi[1:] != qi[:-1]
+    idx = np.nonzero(first)[0]
+    second = np.full(len(idx), np.iinfo(np.int32).max, dtype=np.int64)
+    has_second = (idx + 1 < total) & ~np.append(first[1:], True)[idx]
+    second[has_second] = dist[idx[has_second] + 1]
+    best = dist[idx].astype(np.int64)
+    ok = (best <= max_hamming) & (best < ratio * second)
+    q_ok, t_ok, d_ok = qi[idx][ok], ti[idx][ok], best[ok]
+    # one query per train descriptor: the closest
+    o = np.argsort(t_ok * 512 + d_ok, kind="stable")
+    keep = np.ones(len(o), dtype=bool)
+    keep[1:] = t_ok[o][1:] != t_ok[o][:-1]
+    sel = np.sort(o[keep])
+    return np.stack([q_ok[sel], t_ok[sel]], axis=1).astype(np.int64), total
+
+
+def verify(query: KeyframeRecord, cand: KeyframeRecord, cfg: BackendConfig, score: float, work: LoopQueryWork) -> LoopResult:
+    """Geometric verification of one candidate."""
+    res = LoopResult((query.agent_id, query.seq), (cand.agent_id, cand.seq), score, False, "")
+    work.candidates_verified += 1
+    if cfg.match_level > 0:
+        pairs, compared = match_by_nodes(query.descriptors, query.desc_nodes, cand.descriptors, cand.desc_nodes,
+                                         cfg.lowe_ratio, cfg.max_hamming)
+    else:
+        pairs = match_descriptors(query.descriptors, cand.descriptors, cfg.lowe_ratio, cfg.max_hamming)
+        compared = len(query.descriptors) * len(cand.descriptors)
+    work.descriptor_pairs += compared
+    if len(pairs):
+        pts3 = cand.points_cam[pairs[:, 1]]
+        ok = np.isfinite(pts3).all(axis=1)
+        pairs, pts3 = pairs[ok], pts3[ok]
+    res.matches = len(pairs)
+    if len(pairs) < cfg.min_inliers:
+        res.reason = f"{len(pairs)} matches with depth < {cfg.min_inliers}"
+        return res
+    uv = query.keypoints_uv[pairs[:, 0]].astype(np.float64)
+    cv2.setRNGSeed(cfg.seed)
+    ok_pnp, rvec, tvec, inliers = cv2.solvePnPRansac(
+        pts3.astype(np.float64), uv, query.intrinsics.matrix, None,
+        iterationsCount=cfg.ransac_iterations, reprojectionError=cfg.ransac_reprojection_px,
+        confidence=cfg.ransac_confidence,
+    )
+    n_in = 0 if inliers is None else len(inliers)
+    work.ransac_iterations += ransac_iterations(n_in / len(pairs), cfg.ransac_confidence, cfg.ransac_iterations)
+    res.inliers = n_in
+    if not ok_pnp or n_in < cfg.min_inliers:
+        res.reason = f"{n_in} PnP inliers < {cfg.min_inliers}"
+        return res
+    idx = inliers.ravel()
+    rvec, tvec = cv2.solvePnPRefineLM(pts3[idx].astype(np.float64), uv[idx], query.intrinsics.matrix, None,
+                                      rvec, tvec)
+    rot, _ = cv2.Rodrigues(rvec)
+    t_query_cand = np.eye(4)
+    t_query_cand[:3, :3] = rot
+    t_query_cand[:3, 3] = tvec.ravel()
+    res.relative_pose = np.linalg.inv(t_query_cand)  # pose of the query camera in the candidate camera
+    res.accepted = True
+    res.reason = "ok"
+    return res
+
+
+class LoopDetector:
+    def __init__(self, config: BackendConfig, keyframes: KeyframeDatabase, bow_db: BowDatabase) -> None:
+        self.config = config
+        self.keyframes = keyframes
+        self.bow_db = bow_db
+
+    def candidate_mask(self, query: KeyframeRecord) -> np.ndarray:
+        cfg = self.config
+        agent, seq, t, in_graph = self.keyframes.columns()
+        same = agent == query.agent_id
+        old_enough = (seq <= query.seq - cfg.min_keyframe_gap) & (t <= query.timestamp_s - cfg.min_time_gap_s)
+        allowed = in_graph & np.where(same, old_enough, cfg.inter_agent_loops)
+        allowed[query.entry] = False
+        return allowed
+
+    def query(self, query: KeyframeRecord) -> LoopQuery:
+        cfg = self.config
+        out = LoopQuery()
+        out.work.bow_words = len(query.bow)
+        mask = self.candidate_mask(query)
+        if not mask.any():
+            return out
+        found = self.bow_db.query(query.bow, allowed=mask)
+        out.work.bow_postings = found.postings_visited
+        out.work.candidates_scored = len(found.entries)
+        done_agents: set[int] = set()
+        verified = 0
+        for entry, score in zip(found.entries.tolist(), found.scores.tolist(), strict=True):
+            if score < cfg.min_score or verified >= cfg.max_candidates:
+                break
+            cand = self.keyframes.records[entry]
+            if cand.agent_id in done_agents:
+                continue
+            verified += 1
+            res = verify(query, cand, cfg, score, out.work)
+            out.results.append(res)
+            if res.accepted:
+                done_agents.add(cand.agent_id)
+                logger.debug("loop %s -> %s accepted: score %.3f, %d inliers", res.query, res.candidate,
+                             score, res.inliers)
+        return out

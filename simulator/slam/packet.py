@@ -1,0 +1,250 @@
+"""Binary keyframe packet: what the edge uploads and the cloud decodes (paper section 4.1).
+
+Layout, version 1, all integers and floats little-endian:
+
+Prelude, 24 bytes, never compressed::
+
+    offset size  field
+    0      4     magic b"SKFP"
+    4      2     version (uint16) = 1
+    6      2     flags (uint16): bits 0-3 codec (0 none, 1 zlib, 2 zstd, 3 lz4),
+                                 bits 4-7 depth encoding (0 float32 metres, 1 uint16 millimetres),
+                                 bits 8-15 reserved, must be 0
+    8      4     header_len (uint32) = 208 for version 1
+    12     4     payload_len (uint32): bytes of the (compressed) payload after the header
+    16     4     raw_payload_len (uint32): bytes of the payload once decompressed
+    20     4     crc32 (uint32, zlib.crc32) of header + payload as stored
+
+Header, 208 bytes, never compressed (`HEADER_STRUCT`)::
+
+    agent_id, seq, segment, n_keypoints, image_height, image_width,
+    intrinsics_width, intrinsics_height                      8 x uint32
+    timestamp_s (image acquisition time)                     float64
+    fx, fy, cx, cy, depth_factor                             5 x float64
+    pose_world_cam, row-major 4x4                            16 x float64
+
+Payload (compressed as a whole by the codec)::
+
+    rgb          image_height * image_width * 3   uint8
+    depth        image_height * image_width       float32 [m] or uint16 [mm] (0 = no reading)
+    keypoints_uv n_keypoints * 2                  float32 [px]
+    descriptors  n_keypoints * 32                 uint8 (ORB)
+
+At 640x480 with float32 depth the raw packet is 24 + 208 + 921,600 + 1,228,800 + 40·N bytes (about
+2.19 MB with N = 1000 features). `decode_keyframe` rejects, with a `PacketError` naming the problem,
+packets that are truncated or have trailing bytes, a wrong magic, version, flags or header length, a
+CRC mismatch, a declared size above `max_decoded_bytes`, a payload size that disagrees with the header,
+or a payload that does not decompress to exactly the declared size. Decompression is bounded (it never
+produces more than raw_payload_len + 1 bytes), so a decompression bomb is refused without being expanded.
+"""
+
+from __future__ import annotations
+
+import io
+import struct
+import zlib
+from dataclasses import dataclass
+
+import lz4.frame
+import numpy as np
+import zstandard
+
+from simulator.errors import PacketError
+from simulator.slam.camera import CameraIntrinsics
+from simulator.slam.frontend_config import Codec, DepthEncoding
+from simulator.slam.keyframe import Keyframe
+
+MAGIC = b"SKFP"
+VERSION = 1
+PRELUDE_STRUCT = struct.Struct("<4sHHIIII")
+HEADER_STRUCT = struct.Struct("<8Id5d16d")
+PRELUDE_LEN = PRELUDE_STRUCT.size  # 24
+HEADER_LEN = HEADER_STRUCT.size  # 208
+DEFAULT_MAX_DECODED_BYTES = 64 * 1024 * 1024
+MAX_IMAGE_SIDE = 16384
+MAX_KEYPOINTS = 1_000_000
+
+CODEC_IDS = {Codec.none: 0, Codec.zlib: 1, Codec.zstd: 2, Codec.lz4: 3}
+CODEC_BY_ID = {v: k for k, v in CODEC_IDS.items()}
+DEPTH_IDS = {DepthEncoding.float32_m: 0, DepthEncoding.uint16_mm: 1}
+DEPTH_BY_ID = {v: k for k, v in DEPTH_IDS.items()}
+DEPTH_BYTES = {DepthEncoding.float32_m: 4, DepthEncoding.uint16_mm: 2}
+
+
+@dataclass(frozen=True)
+class PacketInfo:
+    version: int
+    codec: Codec
+    depth_encoding: DepthEncoding
+    raw_size: int  # prelude + header + uncompressed payload [bytes]
+    compressed_size: int  # bytes on the wire
+
+    @property
+    def ratio(self) -> float:
+        return self.compressed_size / self.raw_size if self.raw_size else 1.0
+
+
+def payload_size(height: int, width: int, n_keypoints: int, depth_encoding: DepthEncoding | str) -> int:
+    depth_bytes = DEPTH_BYTES[DepthEncoding(depth_encoding)]
+    return height * width * (3 + depth_bytes) + n_keypoints * (2 * 4 + 32)
+
+
+def raw_size(kf: Keyframe, depth_encoding: DepthEncoding | str = DepthEncoding.float32_m) -> int:
+    """Uncompressed packet size of a keyframe [bytes]."""
+    h, w = kf.rgb.shape[:2]
+    return PRELUDE_LEN + HEADER_LEN + payload_size(h, w, len(kf.keypoints_uv), depth_encoding)
+
+
+def _check_keyframe(kf: Keyframe) -> tuple[int, int, int]:
+    if kf.rgb.ndim != 3 or kf.rgb.shape[2] != 3 or kf.rgb.dtype != np.uint8:
+        raise ValueError(f"keyframe rgb must be (H, W, 3) uint8, got {kf.rgb.shape} {kf.rgb.dtype}")
+    h, w = kf.rgb.shape[:2]
+    if kf.depth_m.shape != (h, w):
+        raise ValueError(f"keyframe depth shape {kf.depth_m.shape} != rgb shape {(h, w)}")
+    n = len(kf.keypoints_uv)
+    if kf.keypoints_uv.shape != (n, 2) or kf.descriptors.shape != (n, 32):
+        raise ValueError(f"keypoints {kf.keypoints_uv.shape} and descriptors {kf.descriptors.shape} disagree")
+    if np.asarray(kf.pose_world_cam).shape != (4, 4):
+        raise ValueError(f"pose must be 4x4, got {np.asarray(kf.pose_world_cam).shape}")
+    return h, w, n
+
+
+def _compress(raw: bytes, codec: Codec, level: int) -> bytes:
+    if codec is Codec.none:
+        return raw
+    if codec is Codec.zlib:
+        return zlib.compress(raw, level)
+    if codec is Codec.zstd:
+        return zstandard.ZstdCompressor(level=level).compress(raw)
+    return bytes(lz4.frame.compress(raw, compression_level=level))
+
+
+def _decompress(payload: bytes, codec: Codec, raw_len: int) -> bytes:
+    """Decompress at most raw_len + 1 bytes; anything but exactly raw_len is an error."""
+    try:
+        if codec is Codec.none:
+            out = payload
+            complete = True
+        elif codec is Codec.zlib:
+            d = zlib.decompressobj()
+            out = d.decompress(payload, raw_len + 1)
+            complete = d.eof and not d.unused_data
+        elif codec is Codec.zstd:
+            reader = zstandard.ZstdDecompressor().stream_reader(io.BytesIO(payload), read_across_frames=False)
+            out = reader.read(raw_len + 1)
+            complete = True
+        else:
+            d4 = lz4.frame.LZ4FrameDecompressor()
+            out = d4.decompress(payload, max_length=raw_len + 1)
+            complete = bool(d4.eof) and not d4.unused_data
+    except (zlib.error, zstandard.ZstdError, RuntimeError) as exc:
+        raise PacketError(f"corrupt {codec.value} payload: {exc}") from exc
+    if len(out) > raw_len:
+        raise PacketError(f"payload decompresses beyond the declared {raw_len} bytes (decompression bomb?)")
+    if len(out) < raw_len or not complete:
+        raise PacketError(f"payload decompresses to {len(out)} bytes, header declares {raw_len} (truncated stream)")
+    return out
+
+
+def encode_keyframe(
+    kf: Keyframe,
+    codec: Codec | str = Codec.zlib,
+    level: int = 6,
+    depth_encoding: DepthEncoding | str = DepthEncoding.float32_m,
+) -> bytes:
+    """Serialize (and compress) a keyframe into one packet (layout in the module docstring)."""
+    codec = Codec(codec)
+    depth_encoding = DepthEncoding(depth_encoding)
+    h, w, n = _check_keyframe(kf)
+    intr = kf.intrinsics
+    header = HEADER_STRUCT.pack(
+        kf.agent_id, kf.seq, kf.segment, n, h, w, intr.width, intr.height,
+        float(kf.timestamp_s), intr.fx, intr.fy, intr.cx, intr.cy, intr.depth_factor,
+        *np.asarray(kf.pose_world_cam, dtype="<f8").reshape(16).tolist(),
+    )
+    if depth_encoding is DepthEncoding.float32_m:
+        depth = np.ascontiguousarray(kf.depth_m, dtype="<f4")
+    else:
+        depth_mm = np.rint(np.nan_to_num(kf.depth_m, nan=0.0, posinf=0.0, neginf=0.0) * 1000.0)
+        depth = np.clip(depth_mm, 0, 65535).astype("<u2")
+    raw = b"".join(
+        [
+            np.ascontiguousarray(kf.rgb, dtype=np.uint8).tobytes(),
+            depth.tobytes(),
+            np.ascontiguousarray(kf.keypoints_uv, dtype="<f4").tobytes(),
+            np.ascontiguousarray(kf.descriptors, dtype=np.uint8).tobytes(),
+        ]
+    )
+    payload = _compress(raw, codec, level)
+    flags = CODEC_IDS[codec] | (DEPTH_IDS[depth_encoding] << 4)
+    crc = zlib.crc32(payload, zlib.crc32(header))
+    prelude = PRELUDE_STRUCT.pack(MAGIC, VERSION, flags, HEADER_LEN, len(payload), len(raw), crc)
+    return prelude + header + payload
+
+
+def _parse_prelude(data: bytes) -> tuple[Codec, DepthEncoding, int, int, int]:
+    if len(data) < PRELUDE_LEN:
+        raise PacketError(f"truncated packet: {len(data)} bytes, shorter than the {PRELUDE_LEN}-byte prelude")
+    magic, version, flags, header_len, payload_len, raw_len, crc = PRELUDE_STRUCT.unpack_from(data, 0)
+    if magic != MAGIC:
+        raise PacketError(f"bad magic {magic!r}, expected {MAGIC!r} (not a keyframe packet)")
+    if version != VERSION:
+        raise PacketError(f"unsupported packet version {version} (this decoder reads version {VERSION})")
+    codec_id, depth_id, reserved = flags & 0xF, (flags >> 4) & 0xF, flags >> 8
+    if codec_id not in CODEC_BY_ID or depth_id not in DEPTH_BY_ID or reserved:
+        raise PacketError(f"unknown flags 0x{flags:04x} (codec {codec_id}, depth encoding {depth_id})")
+    if header_len != HEADER_LEN:
+        raise PacketError(f"bad header length {header_len}, expected {HEADER_LEN} for version {VERSION}")
+    return CODEC_BY_ID[codec_id], DEPTH_BY_ID[depth_id], payload_len, raw_len, crc
+
+
+def packet_info(data: bytes) -> PacketInfo:
+    """Codec, depth encoding, raw and compressed size from a packet's prelude (no decoding)."""
+    codec, depth_encoding, _, raw_len, _ = _parse_prelude(data)
+    return PacketInfo(VERSION, codec, depth_encoding, PRELUDE_LEN + HEADER_LEN + raw_len, len(data))
+
+
+def decode_keyframe(data: bytes, max_decoded_bytes: int = DEFAULT_MAX_DECODED_BYTES) -> Keyframe:
+    """Parse, verify and decompress one packet; raises PacketError on any defect (see module docstring)."""
+    data = bytes(data)
+    codec, depth_encoding, payload_len, raw_len, crc = _parse_prelude(data)
+    expected = PRELUDE_LEN + HEADER_LEN + payload_len
+    if len(data) < expected:
+        raise PacketError(f"truncated packet: {len(data)} bytes, header declares {expected}")
+    if len(data) > expected:
+        raise PacketError(f"{len(data) - expected} trailing bytes after the declared {expected}-byte packet")
+    if raw_len > max_decoded_bytes:
+        raise PacketError(f"oversized packet: declares {raw_len} decoded bytes, limit is {max_decoded_bytes}")
+    header = data[PRELUDE_LEN : PRELUDE_LEN + HEADER_LEN]
+    payload = data[PRELUDE_LEN + HEADER_LEN :]
+    actual_crc = zlib.crc32(payload, zlib.crc32(header))
+    if actual_crc != crc:
+        raise PacketError(f"CRC mismatch: stored 0x{crc:08x}, computed 0x{actual_crc:08x} (corrupted packet)")
+    fields = HEADER_STRUCT.unpack(header)
+    agent_id, seq, segment, n, h, w, iw, ih = fields[:8]
+    t, fx, fy, cx, cy, depth_factor = fields[8:14]
+    pose = np.array(fields[14:], dtype=np.float64).reshape(4, 4)
+    if not (0 < h <= MAX_IMAGE_SIDE and 0 < w <= MAX_IMAGE_SIDE) or n > MAX_KEYPOINTS:
+        raise PacketError(f"implausible header: image {h}x{w}, {n} keypoints")
+    want = payload_size(h, w, n, depth_encoding)
+    if raw_len != want:
+        raise PacketError(f"payload size {raw_len} does not match the header ({h}x{w} image, {n} keypoints: {want})")
+    if codec is Codec.none and payload_len != raw_len:
+        raise PacketError(f"uncompressed payload is {payload_len} bytes, header declares {raw_len}")
+    raw = _decompress(payload, codec, raw_len)
+    buf = np.frombuffer(raw, dtype=np.uint8)
+    o = 0
+    rgb = buf[o : o + h * w * 3].reshape(h, w, 3).copy()
+    o += h * w * 3
+    if depth_encoding is DepthEncoding.float32_m:
+        depth = np.frombuffer(raw, dtype="<f4", count=h * w, offset=o).reshape(h, w).astype(np.float32)
+        o += h * w * 4
+    else:
+        mm = np.frombuffer(raw, dtype="<u2", count=h * w, offset=o).reshape(h, w)
+        depth = mm.astype(np.float32) / np.float32(1000.0)
+        o += h * w * 2
+    uv = np.frombuffer(raw, dtype="<f4", count=2 * n, offset=o).reshape(n, 2).astype(np.float32)
+    o += 8 * n
+    desc = buf[o : o + 32 * n].reshape(n, 32).copy()
+    intr = CameraIntrinsics(fx, fy, cx, cy, iw, ih, depth_factor)
+    return Keyframe(agent_id, seq, t, intr, pose, rgb, depth, uv, desc, segment)

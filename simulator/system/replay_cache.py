@@ -1,0 +1,176 @@
+"""Replay cache of the edge frontend's output, per (sequence, frontend settings, agent).
+
+The downlink carries only ACKs, so what the frontend produces does not depend on the network: the
+paper records once and replays the same input for every condition, and so do we. An entry holds the
+per-frame results (pose, tracking state, operation counts, window bytes, measured time) and the
+encoded keyframe packets. It is content-addressed, staged and sealed by the same manifest as the
+frame cache, verified before use, and rebuilt if anything is missing or altered.
+"""
+
+import json
+import logging
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from simulator.errors import CacheError
+from simulator.paths import cache_dir
+from simulator.slam.frontend import Frontend, TrackingWork
+from simulator.slam.frontend_config import FrontendConfig
+from simulator.slam.packet import encode_keyframe, raw_size
+from simulator.world.cache import cache_key, file_sha256, verify_entry, write_manifest
+from simulator.world.tum import TumSequence
+
+log = logging.getLogger(__name__)
+
+REPLAY_VERSION = 1  # bump when the frontend or the packet format changes what an entry holds
+WORK_FIELDS = tuple(f.name for f in fields(TrackingWork))
+
+
+@dataclass
+class FrontendReplay:
+    """Everything the edge produced for one sequence, frame by frame."""
+
+    agent_id: int
+    sequence_dir: Path
+    timestamps_s: np.ndarray  # (N,) image timestamps
+    poses: np.ndarray  # (N, 4, 4) the edge's camera-to-world estimates
+    tracked: np.ndarray  # (N,) bool
+    segment: np.ndarray  # (N,) int
+    keyframe_index: np.ndarray  # (N,) int: keyframe seq made at this frame, -1 if none
+    window_bytes: np.ndarray  # (N,) bytes held by the sliding window after the frame
+    work: dict[str, np.ndarray]  # TrackingWork counts per frame
+    track_s: np.ndarray  # (N,) measured wall time of Frontend.track
+    packet_offsets: np.ndarray  # (K + 1,) offsets into packets.bin
+    raw_bytes: np.ndarray  # (K,) packet size before compression
+    encode_s: np.ndarray  # (K,) measured encode time
+    packets_path: Path
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.timestamps_s.size)
+
+    @property
+    def n_keyframes(self) -> int:
+        return int(self.raw_bytes.size)
+
+    def packet(self, seq: int) -> bytes:
+        start, end = int(self.packet_offsets[seq]), int(self.packet_offsets[seq + 1])
+        with self.packets_path.open("rb") as fh:
+            fh.seek(start)
+            return fh.read(end - start)
+
+    def frame_work(self, index: int) -> dict[str, float]:
+        return {k: float(v[index]) for k, v in self.work.items()}
+
+
+def sequence_identity(sequence_dir: Path) -> dict[str, object]:
+    """What names a sequence: the frame cache key of rendered data, else a digest of its lists."""
+    manifest = sequence_dir / "manifest.json"
+    if manifest.is_file():
+        try:
+            return {"frames_key": json.loads(manifest.read_text())["key"]}
+        except (ValueError, KeyError):
+            pass
+    return {
+        "path": str(sequence_dir.resolve()),
+        "rgb": file_sha256(sequence_dir / "rgb.txt"),
+        "depth": file_sha256(sequence_dir / "depth.txt"),
+    }
+
+
+def replay_key(sequence_dir: Path, config: FrontendConfig, agent_id: int) -> str:
+    return cache_key(
+        {
+            "version": REPLAY_VERSION,
+            "sequence": sequence_identity(sequence_dir),
+            "frontend": config.model_dump(mode="json"),
+            "agent": agent_id,
+        }
+    )
+
+
+def _build(sequence_dir: Path, config: FrontendConfig, agent_id: int, into: Path, max_frames: int | None) -> None:
+    seq = TumSequence(sequence_dir)
+    initial = seq.base_T_cam if seq.base_T_cam is not None else np.eye(4)
+    frontend = Frontend(config, seq.intrinsics, agent_id=agent_id, initial_pose=initial, distortion=seq.distortion)
+    n = len(seq) if max_frames is None else min(len(seq), max_frames)
+    arrays: dict[str, np.ndarray] = {
+        "timestamps_s": np.empty(n), "poses": np.empty((n, 4, 4)), "tracked": np.zeros(n, bool),
+        "segment": np.zeros(n, np.int64), "keyframe_index": np.full(n, -1, np.int64),
+        "window_bytes": np.zeros(n, np.int64), "track_s": np.zeros(n),
+    }
+    work = {k: np.zeros(n, np.int64) for k in WORK_FIELDS}
+    offsets, raws, encode_s = [0], [], []
+    with (into / "packets.bin").open("wb") as packets:
+        for i in range(n):
+            frame = seq[i]
+            t0 = time.perf_counter()
+            res = frontend.track(frame.rgb, frame.depth_m, frame.timestamp_s)
+            arrays["track_s"][i] = time.perf_counter() - t0
+            arrays["timestamps_s"][i] = frame.timestamp_s
+            arrays["poses"][i] = res.pose_world_cam
+            arrays["tracked"][i] = res.tracked
+            arrays["segment"][i] = res.segment
+            arrays["window_bytes"][i] = frontend.window_bytes()
+            for k, v in res.work.as_dict().items():
+                work[k][i] = v
+            if res.keyframe is not None:
+                t0 = time.perf_counter()
+                data = encode_keyframe(res.keyframe, config.codec, config.level, config.depth_encoding)
+                encode_s.append(time.perf_counter() - t0)
+                raws.append(raw_size(res.keyframe, config.depth_encoding))
+                arrays["keyframe_index"][i] = res.keyframe.seq
+                packets.write(data)
+                offsets.append(offsets[-1] + len(data))
+    np.savez(
+        into / "frames.npz", **arrays, **{f"work_{k}": v for k, v in work.items()},
+        packet_offsets=np.array(offsets, np.int64), raw_bytes=np.array(raws, np.int64),
+        encode_s=np.array(encode_s),
+    )
+
+
+def _load(entry: Path, sequence_dir: Path, agent_id: int) -> FrontendReplay:
+    with np.load(entry / "frames.npz") as data:
+        d = {k: data[k] for k in data.files}
+    return FrontendReplay(
+        agent_id=agent_id, sequence_dir=sequence_dir, timestamps_s=d["timestamps_s"], poses=d["poses"],
+        tracked=d["tracked"], segment=d["segment"], keyframe_index=d["keyframe_index"],
+        window_bytes=d["window_bytes"], work={k: d[f"work_{k}"] for k in WORK_FIELDS}, track_s=d["track_s"],
+        packet_offsets=d["packet_offsets"], raw_bytes=d["raw_bytes"], encode_s=d["encode_s"],
+        packets_path=entry / "packets.bin",
+    )
+
+
+def frontend_replay(
+    sequence_dir: Path, config: FrontendConfig, agent_id: int, max_frames: int | None = None
+) -> FrontendReplay:
+    """The cached frontend output for this sequence and settings, computed once."""
+    sequence_dir = Path(sequence_dir)
+    key = replay_key(sequence_dir, config, agent_id) + ("" if max_frames is None else f"-n{max_frames}")
+    entry = cache_dir() / "frontend" / key
+    if entry.exists():
+        try:
+            verify_entry(entry, key)
+            return _load(entry, sequence_dir, agent_id)
+        except CacheError as exc:
+            log.warning("frontend replay cache entry rejected, rebuilding: %s", exc)
+            shutil.rmtree(entry, ignore_errors=True)
+    entry.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{key}.", dir=entry.parent))
+    try:
+        _build(sequence_dir, config, agent_id, staging, max_frames)
+        write_manifest(staging, key, {"sequence": str(sequence_dir), "agent": agent_id})
+        try:
+            staging.rename(entry)
+        except OSError:  # another process built it meanwhile: use theirs
+            shutil.rmtree(staging, ignore_errors=True)
+            verify_entry(entry, key)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return _load(entry, sequence_dir, agent_id)

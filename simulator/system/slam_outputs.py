@@ -1,0 +1,107 @@
+"""What a SLAM run leaves: per-agent trajectory metrics (evo), TUM trajectories and ROS maps."""
+
+import logging
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from simulator.slam.map_io import map_from_probability, write_map
+from simulator.slam.trajectory_eval import ape_rmse, combined_rmse, read_groundtruth, rpe_rmse
+from simulator.world.tum import TumSequence, write_tum_trajectory
+
+if TYPE_CHECKING:
+    from simulator.system.slam_run import SlamRun
+
+log = logging.getLogger(__name__)
+
+
+def _stats_ms(seconds: list[float]) -> dict[str, float | None]:
+    if not seconds:
+        return {"median": None, "mean": None}
+    arr = np.asarray(seconds) * 1e3
+    return {"median": float(np.median(arr)), "mean": float(arr.mean())}
+
+
+def _median_or_none(values: list[float | None]) -> float | None:
+    present = [v for v in values if v is not None]
+    return float(np.median(present)) if present else None
+
+
+def write_outputs(run: "SlamRun", dirs: list[Path], work_dir: Path | None, end_s: float) -> tuple[dict[int, dict[str, Any]], dict[str, Any]]:
+    """Per-agent metrics and overall extras; trajectories and maps into `work_dir` if given."""
+    agents: dict[int, dict[str, Any]] = {}
+    traj_dir = work_dir / "trajectories" if work_dir is not None else None
+    if traj_dir is not None:
+        traj_dir.mkdir(parents=True, exist_ok=True)
+    for agent_run, directory in zip(run.agents, dirs, strict=True):
+        a = agent_run.agent
+        replay = run.replays[a]
+        host = run.hosts[a]
+        n = agent_run.frames_done
+        edge_t, edge_poses = replay.timestamps_s[:n], replay.poses[:n]
+        cloud = host.backend.optimized_poses(a)
+        seqs = sorted(cloud)
+        cloud_t = np.array([cloud[s][0] for s in seqs])
+        cloud_poses = np.array([cloud[s][1] for s in seqs]).reshape(-1, 4, 4)
+        gt_path = TumSequence(directory).groundtruth_path
+        metrics: dict[str, Any] = {
+            "frames": int(replay.n_frames), "frames_tracked_by_edge": n,
+            "frames_lost": int(np.count_nonzero(~replay.tracked[:n])),
+            "keyframes_processed": int(host.processed[a]),
+            "anchored_in_global_frame": host.backend.agent_frame_anchored(a),
+            "tracking_ms": _stats_ms(agent_run.tracking_latency_s),
+            "tracking_ms_median": _stats_ms(agent_run.tracking_latency_s)["median"],
+            "tracking_ms_mean": _stats_ms(agent_run.tracking_latency_s)["mean"],
+            "runtime_s": max(agent_run.done_s or end_s, host.last_done_s.get(a, 0.0)),
+            "ape_rmse_edge_m": None, "rpe_rmse_edge_m": None, "ape_rmse_cloud_m": None, "rpe_rmse_cloud_m": None,
+        }
+        if gt_path is not None:
+            gt = read_groundtruth(gt_path)
+            metrics["ape_rmse_edge_m"] = ape_rmse(gt, edge_t, edge_poses)
+            metrics["rpe_rmse_edge_m"] = rpe_rmse(gt, edge_t, edge_poses)
+            if len(seqs) >= 3:
+                metrics["ape_rmse_cloud_m"] = ape_rmse(gt, cloud_t, cloud_poses)
+                metrics["rpe_rmse_cloud_m"] = rpe_rmse(gt, cloud_t, cloud_poses)
+        agents[a] = metrics
+        if traj_dir is not None:
+            write_tum_trajectory(traj_dir / f"agent{a}_edge.tum", edge_t, edge_poses)
+            write_tum_trajectory(traj_dir / f"agent{a}_cloud.tum", cloud_t, cloud_poses)
+            if gt_path is not None:
+                (traj_dir / f"agent{a}_groundtruth.tum").write_text(gt_path.read_text())
+    hosts = list(dict.fromkeys(run.hosts.values()))
+    extra: dict[str, Any] = {
+        "mode": run.scenario.mode.value,
+        "ape_rmse_edge_m": combined_rmse([m["ape_rmse_edge_m"] for m in agents.values()]),
+        "rpe_rmse_edge_m": combined_rmse([m["rpe_rmse_edge_m"] for m in agents.values()]),
+        "ape_rmse_cloud_m": combined_rmse([m["ape_rmse_cloud_m"] for m in agents.values()]),
+        "rpe_rmse_cloud_m": combined_rmse([m["rpe_rmse_cloud_m"] for m in agents.values()]),
+        "loops_intra": sum(h.loops["intra"] for h in hosts),
+        "loops_inter": sum(h.loops["inter"] for h in hosts),
+        "loops_rejected": sum(h.loops["intra_rejected"] + h.loops["inter_rejected"] for h in hosts),
+        "batch_optimizations": sum(h.batch_optimizations for h in hosts),
+        "keyframes_processed": sum(m["keyframes_processed"] for m in agents.values()),
+        "decode_errors": sum(h.decode_errors for h in hosts),
+        "tracking_ms_median": _median_or_none([m["tracking_ms_median"] for m in agents.values()]),
+        "tracking_ms_mean": _median_or_none([m["tracking_ms_mean"] for m in agents.values()]),
+        "runtime_s": max(m["runtime_s"] for m in agents.values()),
+    }
+    if work_dir is not None:
+        _write_maps(run, hosts, work_dir / "map")
+    return agents, extra
+
+
+def _write_maps(run: "SlamRun", hosts: list[Any], map_dir: Path) -> None:
+    config = run.scenario.backend
+    for a in range(len(run.agents)):
+        grid = run.hosts[a].backend.agent_grid(a)
+        bounds = grid.observed_bounds()
+        if bounds is None:
+            continue
+        prob = grid.probability_grid(config.p_unknown, bounds)
+        origin = (bounds[0] * config.resolution_m, bounds[1] * config.resolution_m)
+        write_map(map_dir / f"agent{a}", map_from_probability(prob, config.resolution_m, origin, config.p_unknown))
+    if not run.local:
+        fused = hosts[0].backend.fused_grid()
+        if fused.prob.size:
+            write_map(map_dir / "fused", fused.to_map(config.p_unknown))

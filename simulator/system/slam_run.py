@@ -1,0 +1,156 @@
+"""The full system: edge agents and the backend as SimPy processes over the links, on rendered or
+real frames; or everything on the edge device (local single-device mode)."""
+
+import logging
+import time
+from collections.abc import Generator
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import cv2
+import numpy as np
+import simpy
+
+from simulator.errors import ConfigError
+from simulator.net.config import NetworkConfig
+from simulator.rng import component_rng
+from simulator.slam.backend import CloudBackend
+from simulator.slam.vocabulary import Vocabulary, configured_vocabulary, train_from_images
+from simulator.system.cloud_server import BackendHost
+from simulator.system.compute import Processor
+from simulator.system.config import Mode
+from simulator.system.cost_model import load_cost_model
+from simulator.system.edge_agent import EdgeAgent
+from simulator.system.fabric import EdgeMemory, NetworkFabric
+from simulator.system.link_only import SimOutcome
+from simulator.system.replay_cache import FrontendReplay, frontend_replay
+from simulator.system.slam_outputs import write_outputs
+from simulator.system.synthetic_source import BYTES_PER_MB
+from simulator.world.tum import TumSequence
+
+if TYPE_CHECKING:
+    from simulator.experiment.scenario import Scenario
+
+log = logging.getLogger(__name__)
+
+MONITOR_INTERVAL_S = 0.5  # how often the end-of-run monitor looks at queues and the backend
+VOCABULARY_FRAME_STRIDE = 10  # train the default vocabulary on every 10th frame of the run's sequences
+
+
+def sequence_dirs(scenario: "Scenario", base_dir: Path | None) -> list[Path]:
+    if scenario.tum is not None and scenario.source == "tum":
+        return [Path(p) for p in scenario.tum.sequences]
+    if scenario.world is None:
+        raise ConfigError(f"{scenario.name}: source {scenario.source} needs a world or tum section")
+    from simulator.world.recording import record_world
+
+    recorded = record_world(scenario.world, scenario.duration_s, scenario.seed, scene_dir=base_dir)
+    return [r.path for r in sorted(recorded, key=lambda r: r.agent_id)]
+
+
+def run_vocabulary(scenario: "Scenario", dirs: list[Path]) -> Vocabulary:
+    source = scenario.backend.vocabulary
+    if source.dbow2_path is not None or source.trained_path is not None:
+        return configured_vocabulary(source.dbow2_path, source.trained_path)
+    images = []
+    for directory in dirs:
+        seq = TumSequence(directory)
+        for i in range(0, len(seq), VOCABULARY_FRAME_STRIDE):
+            images.append(cv2.cvtColor(seq[i].rgb, cv2.COLOR_RGB2GRAY))
+    vocabulary, path, cached = train_from_images(images, source.branching, source.depth, seed=scenario.seed)
+    log.info("vocabulary %s (%s, %d words)", path, "cached" if cached else "trained", vocabulary.n_words)
+    return vocabulary
+
+
+class SlamRun:
+    def __init__(self, scenario: "Scenario", replays: list[FrontendReplay], vocabulary: Vocabulary) -> None:
+        self.scenario = scenario
+        self.replays = replays
+        self.env = env = simpy.Environment()
+        s = scenario
+        cost = load_cost_model(s.calibration)
+        n = len(replays)
+        self.local = s.mode is Mode.LOCAL
+        self.budget_bytes = int(s.memory.budget_mb * BYTES_PER_MB) if s.memory.budget_mb else None
+        self.memories = {a: EdgeMemory(int(s.memory.base_mb * BYTES_PER_MB), 0) for a in range(n)}
+        self.edge_cpus = {a: Processor(env, s.edge.cores, s.edge.speed, f"edge/{a}") for a in range(n)}
+        self.crash = env.event()
+        self.failure_cause: str | None = None
+        self.crashed_agent: int | None = None
+        if self.local:
+            self.hosts = {
+                a: BackendHost(
+                    env, CloudBackend(s.backend, vocabulary), self.edge_cpus[a], cost, s.timing,
+                    component_rng(s.seed, "corrupt", a), charge_decode=False,
+                    on_processed=lambda report, a=a: self._local_memory(a),
+                )
+                for a in range(n)
+            }
+            network = NetworkConfig()  # one device: no link between tracking and backend
+            ingest = lambda rec, payload, corrupted, done: self.hosts[rec.agent].ingest(rec, payload, corrupted, done)  # noqa: E731
+        else:
+            cloud_cpu = Processor(env, s.cloud.cores, s.cloud.speed, "cloud")
+            shared = BackendHost(env, CloudBackend(s.backend, vocabulary), cloud_cpu, cost, s.timing,
+                                 component_rng(s.seed, "corrupt"))
+            self.hosts = {a: shared for a in range(n)}
+            network = s.link
+            ingest = shared.ingest
+        horizon = s.duration_s + s.drain_s
+        self.fabric = NetworkFabric(env, n, network, s.protocol, s.seed, horizon, self.memories, ingest=ingest)
+        self.agents = [
+            EdgeAgent(env, replay, cost, s.timing, self.edge_cpus[replay.agent_id],
+                      self.fabric.uploaders[replay.agent_id], self.memories[replay.agent_id],
+                      self._memory_changed, s.duration_s)
+            for replay in replays
+        ]
+        env.process(self.fabric.sample_links(s.output.timeseries_interval_s))
+
+    def _memory_changed(self, agent: int) -> None:
+        self.fabric.update_memory(agent)
+        self._check_budget(agent)
+
+    def _local_memory(self, agent: int) -> None:
+        self.memories[agent].extra_bytes = self.hosts[agent].backend.memory_bytes()
+        self._memory_changed(agent)
+
+    def _check_budget(self, agent: int) -> None:
+        if self.budget_bytes is None or self.crash.triggered:
+            return
+        if self.fabric.uploaders[agent].m_edge_bytes > self.budget_bytes:
+            self.failure_cause = "out of memory"
+            self.crashed_agent = agent
+            self.crash.succeed()
+
+    def _finished(self) -> Generator[simpy.Event, Any, None]:
+        env = self.env
+        deadline = self.scenario.duration_s + self.scenario.drain_s
+        yield simpy.AllOf(env, [a.process for a in self.agents])
+        hosts = set(self.hosts.values())
+        while env.now < deadline and not (self.fabric.all_queues_empty() and all(h.idle for h in hosts)):
+            yield env.timeout(MONITOR_INTERVAL_S)
+
+    def run(self) -> float:
+        env = self.env
+        finished = env.process(self._finished())
+        env.run(until=simpy.AnyOf(env, [finished, self.crash]))
+        return env.now
+
+
+def run_slam_system(scenario: "Scenario", base_dir: Path | None = None, work_dir: Path | None = None) -> SimOutcome:
+    started = time.perf_counter()
+    dirs = sequence_dirs(scenario, base_dir)
+    replays = [frontend_replay(d, scenario.frontend, agent) for agent, d in enumerate(dirs)]
+    vocabulary = run_vocabulary(scenario, dirs)
+    run = SlamRun(scenario, replays, vocabulary)
+    end_s = run.run()
+    agent_metrics, extra = write_outputs(run, dirs, work_dir, end_s)
+    status = "crashed" if run.failure_cause else "completed"
+    if run.failure_cause:
+        extra["crashed_agent"] = run.crashed_agent
+    return SimOutcome(
+        fabric=run.fabric, end_s=end_s, sources_stop_s=scenario.duration_s,
+        wall_time_s=time.perf_counter() - started, n_agents=len(replays), status=status,
+        failure_cause=run.failure_cause, agent_metrics=agent_metrics, extra_metrics=extra,
+    )
+
+

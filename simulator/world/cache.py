@@ -1,0 +1,148 @@
+"""Content-addressed cache entries: staged in a temporary folder, sealed by a manifest, renamed atomically.
+
+An entry `cache_dir()/frames/<key>/` is complete only if its `manifest.json` (written last) lists
+every file with its size and SHA-256 and carries a digest of that list. `verify_entry` checks all of
+it before an entry is reused; anything missing, truncated, altered or unexpected raises `CacheError`,
+and the caller discards the entry and renders it again.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import shutil
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from simulator.errors import CacheError
+from simulator.paths import cache_dir
+
+log = logging.getLogger(__name__)
+
+MANIFEST = "manifest.json"
+MANIFEST_VERSION = 1
+_CHUNK = 1 << 20
+
+
+def frames_root() -> Path:
+    return cache_dir() / "frames"
+
+
+def cache_key(payload: Mapping[str, Any]) -> str:
+    """SHA-256 (first 24 hex digits) of the canonical JSON of everything that defines an entry."""
+    text = json.dumps(payload, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with path.open("rb") as fh:
+        while chunk := fh.read(_CHUNK):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _listing_digest(files: Mapping[str, Mapping[str, Any]]) -> str:
+    lines = "".join(f"{name} {f['size']} {f['sha256']}\n" for name, f in sorted(files.items()))
+    return hashlib.sha256(lines.encode()).hexdigest()
+
+
+def _payload_files(directory: Path) -> list[str]:
+    return sorted(
+        p.relative_to(directory).as_posix()
+        for p in directory.rglob("*")
+        if p.is_file() and p.name != MANIFEST
+    )
+
+
+def write_manifest(directory: Path, key: str, meta: Mapping[str, Any]) -> None:
+    """Seal a staged entry: checksum every file, then write the manifest (atomically, last)."""
+    files = {}
+    for name in _payload_files(directory):
+        path = directory / name
+        files[name] = {"size": path.stat().st_size, "sha256": file_sha256(path)}
+    manifest = {
+        "version": MANIFEST_VERSION,
+        "key": key,
+        "meta": dict(meta),
+        "files": files,
+        "digest": _listing_digest(files),
+    }
+    tmp = directory / (MANIFEST + ".tmp")
+    tmp.write_text(json.dumps(manifest, indent=1, sort_keys=True))
+    os.replace(tmp, directory / MANIFEST)
+
+
+def verify_entry(directory: Path, key: str | None = None) -> dict[str, Any]:
+    """The entry's manifest if every file matches it; `CacheError` naming the first problem otherwise."""
+    path = directory / MANIFEST
+    try:
+        manifest = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise CacheError(f"{directory}: no {MANIFEST} (partial entry)") from None
+    except (OSError, ValueError) as exc:
+        raise CacheError(f"{directory}: unreadable {MANIFEST}: {exc}") from exc
+    if not isinstance(manifest, dict) or not isinstance(manifest.get("files"), dict):
+        raise CacheError(f"{directory}: malformed {MANIFEST}")
+    if manifest.get("version") != MANIFEST_VERSION:
+        raise CacheError(
+            f"{directory}: manifest version {manifest.get('version')}, expected {MANIFEST_VERSION}"
+        )
+    if key is not None and manifest.get("key") != key:
+        raise CacheError(f"{directory}: manifest key {manifest.get('key')} != {key}")
+    files: dict[str, Any] = manifest["files"]
+    try:
+        digest_ok = _listing_digest(files) == manifest.get("digest")
+    except (KeyError, TypeError):
+        digest_ok = False
+    if not digest_ok:
+        raise CacheError(f"{directory}: manifest digest mismatch (edited or truncated manifest)")
+    present = set(_payload_files(directory))
+    extra = present - set(files)
+    if extra:
+        raise CacheError(f"{directory}: unexpected file {sorted(extra)[0]}")
+    for name, want in sorted(files.items()):
+        fpath = directory / name
+        if name not in present:
+            raise CacheError(f"{directory}: missing {name}")
+        if fpath.stat().st_size != want["size"]:
+            raise CacheError(
+                f"{directory}: {name} has {fpath.stat().st_size} bytes, manifest says {want['size']}"
+            )
+        if file_sha256(fpath) != want["sha256"]:
+            raise CacheError(f"{directory}: {name} checksum mismatch")
+    return manifest
+
+
+def staging_dir(key: str) -> Path:
+    """A fresh folder beside the entries (same file system, so the final rename is atomic)."""
+    root = frames_root()
+    root.mkdir(parents=True, exist_ok=True)
+    return Path(tempfile.mkdtemp(prefix=f".staging-{key}-", dir=root))
+
+
+def discard(directory: Path) -> None:
+    """Remove an entry (moved aside first, so a half-deleted entry never sits under its key)."""
+    if not directory.exists():
+        return
+    aside = directory.with_name(f".discard-{directory.name}-{os.getpid()}")
+    os.replace(directory, aside)
+    shutil.rmtree(aside, ignore_errors=True)
+
+
+def commit(staged: Path, final: Path) -> bool:
+    """Rename a sealed staging folder into place. False (and the staging folder removed) if another
+    process committed the same key first; its entry is as good as ours."""
+    try:
+        os.rename(staged, final)
+        return True
+    except OSError:
+        if final.is_dir():
+            shutil.rmtree(staged, ignore_errors=True)
+            log.debug("%s was committed concurrently; keeping that copy", final.name)
+            return False
+        raise

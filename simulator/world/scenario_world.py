@@ -1,0 +1,51 @@
+"""Read just the world part of a scenario file (`name`, `duration_s`, `seed`, `world:`).
+
+The full scenario schema (links, protocol, frontend, backend) belongs to the experiment layer; this
+reader lets `slamsim record` work on any scenario file and ignores the sections it does not own.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+from pydantic import ValidationError
+
+from simulator.errors import ConfigError
+from simulator.world.config import WorldConfig
+from simulator.world.scene_spec import format_validation_error
+
+
+@dataclass(frozen=True)
+class WorldRequest:
+    name: str
+    world: WorldConfig
+    duration_s: float
+    seed: int
+    source: Path
+
+
+def load_world_request(path: Path) -> WorldRequest:
+    """Validate the world-related keys of a scenario YAML; errors name the file and the key path."""
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except OSError as exc:
+        raise ConfigError(f"cannot read scenario {path}: {exc.strerror}") from exc
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level")
+    if data.get("world") is None:
+        raise ConfigError(f"{path}: no world: section (nothing to record)")
+    duration = data.get("duration_s")
+    if isinstance(duration, bool) or not isinstance(duration, int | float) or duration <= 0:
+        raise ConfigError(f"{path}: duration_s must be a positive number, got {duration!r}")
+    seed = data.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"{path}: seed must be a non-negative integer, got {seed!r}")
+    try:
+        world = WorldConfig.model_validate(data["world"])
+    except ValidationError as exc:
+        raise ConfigError(f"{path}: {format_validation_error(exc, 'world.')}") from exc
+    return WorldRequest(str(data.get("name", Path(path).stem)), world, float(duration), seed, Path(path))

@@ -1,0 +1,82 @@
+"""Eq. 5-7 on a hand-made depth image whose answer is worked out by hand."""
+
+import numpy as np
+import pytest
+
+from simulator.slam.occupancy import (
+    InverseSensorModel,
+    OccupancyGrid,
+    depth_points_cam,
+    log_odds,
+    probability,
+)
+
+# Camera at (0.025, 0.025, 0.5) looking along +x: cam z -> world x, cam x -> world -y, cam y -> world -z.
+R_WORLD_CAM = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+SENSOR = np.array([0.025, 0.025, 0.5])
+MODEL = InverseSensorModel(l_occ=0.85, l_free=-0.4, l_prior=0.0, l_min=-2.0, l_max=3.5, delta_m=0.04)
+
+
+def _observe(grid: OccupancyGrid) -> int:
+    # 2x3 image, fx = fy = 1, cx = 1, cy = 0: pixel (u=1, v=0) looks straight ahead at 0.2 m;
+    # (u=1, v=1) is 0.6 m away but 0.6 m below the camera (z = -0.1, outside the band); (u=0, v=0) no reading.
+    depth = np.array([[0.0, 0.2, 0.0], [0.0, 0.6, 0.0]], dtype=np.float32)
+    pts_cam = depth_points_cam(depth, 1.0, 1.0, 1.0, 0.0, stride=1, min_depth_m=0.01, max_depth_m=5.0)
+    assert len(pts_cam) == 2
+    pts_world = pts_cam.astype(np.float64) @ R_WORLD_CAM.T + SENSOR
+    return grid.integrate_points(pts_world, SENSOR, z_min_m=0.05, z_max_m=1.5, max_range_m=4.0)
+
+
+def test_log_odds_is_eq5_and_inverts():
+    p = np.array([0.1, 0.5, 0.9])
+    np.testing.assert_allclose(log_odds(p), np.log(p / (1 - p)))
+    np.testing.assert_allclose(probability(log_odds(p)), p)
+
+
+def test_single_ray_follows_eq7():
+    grid = OccupancyGrid(0.05, MODEL)
+    # r = 0.2; cell ix has centre distance d = 0.05 * ix. Free: d < r - delta = 0.16 -> ix 0..3.
+    # Occupied: |r - d| < 0.04 -> ix 4 (also the endpoint cell, x = 0.225). ix 5 (d = 0.25) is crossed
+    # (the segment runs to r + delta = 0.24 past the sensor) but is "otherwise": no update.
+    assert _observe(grid) == 5
+    prob = grid.probability_grid(p_unknown=-1.0, bounds=(0, 0, 7, 1))
+    expected_l = np.array([-0.4, -0.4, -0.4, -0.4, 0.85])
+    np.testing.assert_allclose(prob[0, :5], probability(expected_l))
+    np.testing.assert_array_equal(prob[0, 5:], [-1.0, -1.0])
+    # Nothing else observed: the out-of-band point at 0.6 m cast no ray.
+    assert grid.observed.sum() == 5
+
+
+def test_recursive_update_and_clamping():
+    grid = OccupancyGrid(0.05, MODEL)
+    for _ in range(2):
+        _observe(grid)
+    prob = grid.probability_grid(bounds=(0, 0, 5, 1))
+    np.testing.assert_allclose(prob[0], probability(np.array([-0.8, -0.8, -0.8, -0.8, 1.7])), rtol=1e-6)
+    for _ in range(20):
+        _observe(grid)
+    lo = grid.probability_grid(bounds=(0, 0, 5, 1))
+    np.testing.assert_allclose(lo[0], probability(np.array([-2.0, -2.0, -2.0, -2.0, 3.5])), rtol=1e-6)
+
+
+def test_prior_is_subtracted_as_in_eq6():
+    model = InverseSensorModel(l_occ=1.0, l_free=-0.5, l_prior=0.25, l_min=-5, l_max=5, delta_m=0.04)
+    grid = OccupancyGrid(0.05, model)
+    _observe(grid)
+    # L = L_0 + L_inv - L_0 = L_inv after one observation.
+    prob = grid.probability_grid(bounds=(0, 0, 5, 1))
+    np.testing.assert_allclose(prob[0], probability(np.array([-0.5] * 4 + [1.0])), rtol=1e-6)
+
+
+def test_occupied_wins_within_one_observation_and_grid_grows():
+    grid = OccupancyGrid(0.1, MODEL)
+    # Two rays from the origin along +x: one ends at 0.55 (cell 5), the other passes it and ends at 1.05.
+    n = grid.integrate_rays(np.array([0.05, 0.05]), np.array([[0.55, 0.05], [1.05, 0.05]]))
+    prob = grid.probability_grid(bounds=(0, 0, 11, 1))
+    assert prob[0, 5] == pytest.approx(probability(0.85))
+    assert prob[0, 10] == pytest.approx(probability(0.85))
+    assert prob[0, 6] == pytest.approx(probability(-0.4))
+    assert n == 11
+    grid.integrate_rays(np.array([0.05, 0.05]), np.array([[-20.0, -30.0]]))
+    assert grid.bounds_cells()[0] <= -200 and grid.bounds_cells()[1] <= -300
+    assert grid.probability_grid(bounds=(0, 0, 11, 1))[0, 5] == pytest.approx(probability(0.85))

@@ -1,0 +1,253 @@
+"""Keyframe packet: round trips, sizes, and every rejection branch of the decoder."""
+
+import struct
+import zlib
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from simulator.errors import PacketError
+from simulator.slam.camera import TUM_FR1, CameraIntrinsics
+from simulator.slam.keyframe import Keyframe
+from simulator.slam.packet import (
+    HEADER_LEN,
+    PRELUDE_LEN,
+    PRELUDE_STRUCT,
+    decode_keyframe,
+    encode_keyframe,
+    packet_info,
+    raw_size,
+)
+
+CODECS = ["zlib", "zstd", "lz4", "none"]
+LEVELS = {"zlib": 6, "zstd": 3, "lz4": 0, "none": 0}
+
+
+def make_keyframe(h: int = 48, w: int = 64, n: int = 20, seed: int = 0) -> Keyframe:
+    rng = np.random.default_rng(seed)
+    pose = np.eye(4)
+    pose[:3, 3] = rng.normal(size=3)
+    depth = rng.uniform(0.0, 5.0, size=(h, w)).astype(np.float32)
+    depth[rng.random((h, w)) < 0.1] = 0.0
+    return Keyframe(
+        agent_id=3,
+        seq=17,
+        timestamp_s=1305031229.528748,
+        intrinsics=CameraIntrinsics(100.0, 101.0, w / 2, h / 2, w, h),
+        pose_world_cam=pose,
+        rgb=rng.integers(0, 256, size=(h, w, 3), dtype=np.uint8),
+        depth_m=depth,
+        keypoints_uv=rng.uniform(0, w, size=(n, 2)).astype(np.float32),
+        descriptors=rng.integers(0, 256, size=(n, 32), dtype=np.uint8),
+        segment=2,
+    )
+
+
+def assert_same(a: Keyframe, b: Keyframe, depth_atol: float = 0.0) -> None:
+    assert (a.agent_id, a.seq, a.segment, a.timestamp_s) == (b.agent_id, b.seq, b.segment, b.timestamp_s)
+    assert a.intrinsics == b.intrinsics
+    np.testing.assert_array_equal(a.pose_world_cam, b.pose_world_cam)
+    np.testing.assert_array_equal(a.rgb, b.rgb)
+    np.testing.assert_allclose(a.depth_m, b.depth_m, atol=depth_atol, rtol=0)
+    assert b.depth_m.dtype == np.float32 and b.keypoints_uv.dtype == np.float32 and b.descriptors.dtype == np.uint8
+    np.testing.assert_array_equal(a.keypoints_uv, b.keypoints_uv)
+    np.testing.assert_array_equal(a.descriptors, b.descriptors)
+
+
+@pytest.mark.parametrize("codec", CODECS)
+def test_round_trip_float32_is_exact(codec):
+    kf = make_keyframe()
+    data = encode_keyframe(kf, codec=codec, level=LEVELS[codec])
+    assert_same(kf, decode_keyframe(data))
+    info = packet_info(data)
+    assert info.codec.value == codec and info.raw_size == raw_size(kf) and info.compressed_size == len(data)
+
+
+def test_round_trip_uint16_mm_within_half_a_millimetre():
+    kf = make_keyframe()
+    back = decode_keyframe(encode_keyframe(kf, depth_encoding="uint16_mm"))
+    assert_same(kf, back, depth_atol=0.0005 + 1e-6)
+    assert np.all(back.depth_m[kf.depth_m == 0] == 0)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    h=st.integers(1, 24),
+    w=st.integers(1, 24),
+    n=st.integers(0, 30),
+    seed=st.integers(0, 2**31),
+    codec=st.sampled_from(CODECS),
+    depth_encoding=st.sampled_from(["float32_m", "uint16_mm"]),
+)
+def test_round_trip_property(h, w, n, seed, codec, depth_encoding):
+    kf = make_keyframe(h, w, n, seed)
+    data = encode_keyframe(kf, codec=codec, level=LEVELS[codec], depth_encoding=depth_encoding)
+    assert_same(kf, decode_keyframe(data), depth_atol=0.0 if depth_encoding == "float32_m" else 0.0005 + 1e-6)
+
+
+@settings(max_examples=30, deadline=None)
+@given(cut=st.integers(0, 10_000), seed=st.integers(0, 2**31))
+def test_any_truncation_is_rejected(cut, seed):
+    data = encode_keyframe(make_keyframe(seed=seed % 100))
+    with pytest.raises(PacketError):
+        decode_keyframe(data[: cut % len(data)])
+
+
+@settings(max_examples=30, deadline=None)
+@given(pos=st.integers(0, 10**9), bit=st.integers(0, 7))
+def test_any_single_bit_flip_is_rejected(pos, bit):
+    data = bytearray(encode_keyframe(make_keyframe()))
+    data[pos % len(data)] ^= 1 << bit
+    with pytest.raises(PacketError):
+        decode_keyframe(bytes(data))
+
+
+def test_paper_like_raw_size_at_640x480():
+    kf = make_keyframe(480, 640, 1000)
+    assert raw_size(kf) == PRELUDE_LEN + HEADER_LEN + 921_600 + 1_228_800 + 1000 * 40
+    assert raw_size(kf, "uint16_mm") == raw_size(kf) - 614_400
+
+
+def _repack(data: bytes, **fields) -> bytes:
+    """Rewrite prelude fields (and fix the CRC unless crc is given)."""
+    magic, version, flags, header_len, payload_len, raw_len, crc = PRELUDE_STRUCT.unpack_from(data, 0)
+    values = dict(magic=magic, version=version, flags=flags, header_len=header_len, payload_len=payload_len,
+                  raw_len=raw_len, crc=crc)
+    values.update(fields)
+    body = data[PRELUDE_LEN:]
+    return PRELUDE_STRUCT.pack(*values.values()) + body
+
+
+def test_rejects_short_prelude():
+    with pytest.raises(PacketError, match="shorter than the 24-byte prelude"):
+        decode_keyframe(b"SKFP")
+
+
+def test_rejects_truncated_body():
+    data = encode_keyframe(make_keyframe())
+    with pytest.raises(PacketError, match="truncated packet"):
+        decode_keyframe(data[:-1])
+
+
+def test_rejects_trailing_bytes():
+    data = encode_keyframe(make_keyframe())
+    with pytest.raises(PacketError, match="trailing bytes"):
+        decode_keyframe(data + b"\0")
+
+
+def test_rejects_bad_magic():
+    with pytest.raises(PacketError, match="bad magic"):
+        decode_keyframe(_repack(encode_keyframe(make_keyframe()), magic=b"PNG\0"))
+
+
+def test_rejects_wrong_version():
+    with pytest.raises(PacketError, match="unsupported packet version 2"):
+        decode_keyframe(_repack(encode_keyframe(make_keyframe()), version=2))
+
+
+@pytest.mark.parametrize("flags", [0x0009, 0x0051, 0x0101])
+def test_rejects_unknown_flags(flags):
+    with pytest.raises(PacketError, match="unknown flags"):
+        decode_keyframe(_repack(encode_keyframe(make_keyframe()), flags=flags))
+
+
+def test_rejects_bad_header_length():
+    with pytest.raises(PacketError, match="bad header length 200"):
+        decode_keyframe(_repack(encode_keyframe(make_keyframe()), header_len=200))
+
+
+def test_rejects_crc_mismatch():
+    data = bytearray(encode_keyframe(make_keyframe()))
+    data[-5] ^= 0xFF
+    with pytest.raises(PacketError, match="CRC mismatch"):
+        decode_keyframe(bytes(data))
+
+
+def test_rejects_oversized_declaration_before_decompressing():
+    data = encode_keyframe(make_keyframe())
+    with pytest.raises(PacketError, match="oversized packet"):
+        decode_keyframe(data, max_decoded_bytes=1000)
+
+
+def _forge(kf: Keyframe, payload: bytes, raw_len: int, flags: int = 1, header: bytes | None = None) -> bytes:
+    """A packet with a valid CRC around an arbitrary payload (what an attacker or a bug could send)."""
+    good = encode_keyframe(kf, codec="none")
+    header = good[PRELUDE_LEN : PRELUDE_LEN + HEADER_LEN] if header is None else header
+    crc = zlib.crc32(payload, zlib.crc32(header))
+    return PRELUDE_STRUCT.pack(b"SKFP", 1, flags, HEADER_LEN, len(payload), raw_len, crc) + header + payload
+
+
+@pytest.mark.parametrize("codec", ["zlib", "zstd", "lz4"])
+def test_rejects_decompression_bomb(codec):
+    import lz4.frame
+    import zstandard
+
+    kf = make_keyframe(8, 8, 1)
+    want = raw_size(kf) - PRELUDE_LEN - HEADER_LEN
+    bomb_raw = bytes(50_000_000)  # 50 MB of zeros, a few kB compressed
+    payload = {
+        "zlib": lambda: zlib.compress(bomb_raw, 9),
+        "zstd": lambda: zstandard.ZstdCompressor(level=3).compress(bomb_raw),
+        "lz4": lambda: lz4.frame.compress(bomb_raw),
+    }[codec]()
+    flags = {"zlib": 1, "zstd": 2, "lz4": 3}[codec]
+    with pytest.raises(PacketError, match="decompression bomb"):
+        decode_keyframe(_forge(kf, payload, want, flags))
+
+
+def test_rejects_short_decompressed_payload():
+    kf = make_keyframe(8, 8, 1)
+    want = raw_size(kf) - PRELUDE_LEN - HEADER_LEN
+    with pytest.raises(PacketError, match="truncated stream"):
+        decode_keyframe(_forge(kf, zlib.compress(bytes(want - 10)), want))
+
+
+def test_rejects_garbage_compressed_payload():
+    kf = make_keyframe(8, 8, 1)
+    want = raw_size(kf) - PRELUDE_LEN - HEADER_LEN
+    with pytest.raises(PacketError, match="corrupt zlib payload"):
+        decode_keyframe(_forge(kf, b"\x00garbage" * 10, want))
+
+
+def test_rejects_raw_length_disagreeing_with_header():
+    kf = make_keyframe(8, 8, 1)
+    want = raw_size(kf) - PRELUDE_LEN - HEADER_LEN
+    with pytest.raises(PacketError, match="does not match the header"):
+        decode_keyframe(_forge(kf, zlib.compress(bytes(want + 4)), want + 4))
+
+
+def test_rejects_uncompressed_length_mismatch():
+    kf = make_keyframe(8, 8, 1)
+    want = raw_size(kf) - PRELUDE_LEN - HEADER_LEN
+    with pytest.raises(PacketError, match="uncompressed payload is"):
+        decode_keyframe(_forge(kf, bytes(want - 1), want, flags=0))
+
+
+def test_rejects_implausible_header():
+    kf = make_keyframe(8, 8, 1)
+    good = encode_keyframe(kf, codec="none")
+    header = bytearray(good[PRELUDE_LEN : PRELUDE_LEN + HEADER_LEN])
+    struct.pack_into("<I", header, 16, 0)  # image_height = 0
+    with pytest.raises(PacketError, match="implausible header"):
+        decode_keyframe(_forge(kf, b"", 0, flags=0, header=bytes(header)))
+
+
+def test_encode_rejects_inconsistent_keyframe():
+    kf = make_keyframe()
+    kf.descriptors = kf.descriptors[:-1]
+    with pytest.raises(ValueError, match="disagree"):
+        encode_keyframe(kf)
+
+
+def test_real_tum_frame_sizes(shared_data):
+    from simulator.world.tum import TumSequence
+
+    seq = TumSequence(shared_data / "tum" / "fr1_desk_9")
+    frame = seq[0]
+    kf = Keyframe(0, 0, frame.timestamp_s, TUM_FR1, np.eye(4), frame.rgb, frame.depth_m,
+                  np.zeros((1000, 2), np.float32), np.zeros((1000, 32), np.uint8))
+    data = encode_keyframe(kf)
+    assert len(data) < 0.6 * raw_size(kf)  # zlib on real RGB-D: well under the raw 2.19 MB
+    assert_same(kf, decode_keyframe(data))
