@@ -17,10 +17,25 @@ from simulator.paths import PROJECT_ROOT
 
 GOLDEN = Path(__file__).parent / "golden"
 KEYS = (
-    "keyframes_generated", "keyframes_inserted", "keyframes_acked", "keyframes_dropped",
-    "keyframes_queued_at_end", "duplicates_received", "duplicates_inserted", "malformed_rejected",
-    "cloud_input_kf_ratio", "q_max", "q_p99", "m_edge_max_bytes", "retransmissions", "timeouts",
-    "blocked_offers", "upload_latency_s", "drop_reasons", "sim_end_s", "links",
+    "keyframes_generated",
+    "keyframes_inserted",
+    "keyframes_acked",
+    "keyframes_dropped",
+    "keyframes_queued_at_end",
+    "duplicates_received",
+    "duplicates_inserted",
+    "malformed_rejected",
+    "cloud_input_kf_ratio",
+    "q_max",
+    "q_p99",
+    "m_edge_max_bytes",
+    "retransmissions",
+    "timeouts",
+    "blocked_offers",
+    "upload_latency_s",
+    "drop_reasons",
+    "sim_end_s",
+    "links",
 )
 
 

@@ -26,10 +26,24 @@ def _fmt(value: Any) -> str:
 
 
 SUMMARY_KEYS = (
-    "keyframes_generated", "keyframes_inserted", "keyframes_acked", "keyframes_dropped",
-    "keyframes_queued_at_end", "duplicates_inserted", "cloud_input_kf_ratio", "q_max", "q_p99",
-    "m_edge_max_bytes", "retransmissions", "malformed_rejected", "ape_rmse_edge_m", "ape_rmse_cloud_m",
-    "rpe_rmse_edge_m", "rpe_rmse_cloud_m", "loops_intra", "loops_inter",
+    "keyframes_generated",
+    "keyframes_inserted",
+    "keyframes_acked",
+    "keyframes_dropped",
+    "keyframes_queued_at_end",
+    "duplicates_inserted",
+    "cloud_input_kf_ratio",
+    "q_max",
+    "q_p99",
+    "m_edge_max_bytes",
+    "retransmissions",
+    "malformed_rejected",
+    "ape_rmse_edge_m",
+    "ape_rmse_cloud_m",
+    "rpe_rmse_edge_m",
+    "rpe_rmse_cloud_m",
+    "loops_intra",
+    "loops_inter",
 )
 
 
@@ -47,10 +61,12 @@ def summary_table(metrics: dict[str, Any], title: str) -> Table:
     latency = metrics.get("upload_latency_s", {})
     if latency.get("p50") is not None:
         table.add_row(
-            "upload_latency_s p50/p99", f"{latency['p50']:.3f}/{latency['p99']:.3f}",
+            "upload_latency_s p50/p99",
+            f"{latency['p50']:.3f}/{latency['p99']:.3f}",
             *(
                 f"{a['upload_latency_s']['p50']:.3f}/{a['upload_latency_s']['p99']:.3f}"
-                if a["upload_latency_s"]["p50"] is not None else "-"
+                if a["upload_latency_s"]["p50"] is not None
+                else "-"
                 for a in agents.values()
             ),
         )

@@ -60,9 +60,7 @@ def agent_metrics(
         "m_edge_max_bytes": int((queue_bytes + fixed).max()) if q.size else 0,
         "queue_max_bytes": int(queue_bytes.max()) if q.size else 0,
         "upload_latency_s": _latency_summary([r.acked_s - r.created_s for r in records if r.acked_s is not None]),
-        "insert_latency_s": _latency_summary(
-            [r.inserted_s - r.created_s for r in records if r.inserted_s is not None]
-        ),
+        "insert_latency_s": _latency_summary([r.inserted_s - r.created_s for r in records if r.inserted_s is not None]),
         "attempts": stats.attempts,
         "retransmissions": stats.retransmissions,
         "timeouts": stats.timeouts,
@@ -89,9 +87,20 @@ def link_metrics(link: Link, end_s: float) -> dict[str, Any]:
 
 
 _SUMMED = (
-    "keyframes_generated", "keyframes_acked", "keyframes_dropped", "keyframes_queued_at_end",
-    "keyframes_inserted", "duplicates_received", "duplicates_inserted", "malformed_rejected",
-    "attempts", "retransmissions", "timeouts", "blocked_offers", "duplicate_acks", "malformed_acks",
+    "keyframes_generated",
+    "keyframes_acked",
+    "keyframes_dropped",
+    "keyframes_queued_at_end",
+    "keyframes_inserted",
+    "duplicates_received",
+    "duplicates_inserted",
+    "malformed_rejected",
+    "attempts",
+    "retransmissions",
+    "timeouts",
+    "blocked_offers",
+    "duplicate_acks",
+    "malformed_acks",
 )
 _MAXED = ("q_max", "q_p99", "m_edge_max_bytes", "queue_max_bytes")
 

@@ -20,7 +20,15 @@ from simulator.net.link import FATE_NAMES, Fate
 from simulator.system.fabric import NetworkFabric
 
 VERSIONED_PACKAGES = (
-    "slamsim", "simpy", "numpy", "pandas", "pyarrow", "pydantic", "opencv-python-headless", "gtsam", "pybullet",
+    "slamsim",
+    "simpy",
+    "numpy",
+    "pandas",
+    "pyarrow",
+    "pydantic",
+    "opencv-python-headless",
+    "gtsam",
+    "pybullet",
     "evo",
 )
 
@@ -116,8 +124,16 @@ def write_atomically(out_dir: Path, fill: Callable[[Path], None]) -> None:
 
 
 def run_record(
-    *, scenario_name: str, seed: int, config_hash: str, config: dict[str, Any], status: str,
-    failure_cause: str | None, wall_time_s: float, metrics: dict[str, Any], started_at: datetime,
+    *,
+    scenario_name: str,
+    seed: int,
+    config_hash: str,
+    config: dict[str, Any],
+    status: str,
+    failure_cause: str | None,
+    wall_time_s: float,
+    metrics: dict[str, Any],
+    started_at: datetime,
 ) -> dict[str, Any]:
     return {
         "scenario": scenario_name,

@@ -34,10 +34,17 @@ def simulate(scenario: Scenario, base_dir: Path | None = None, work_dir: Path | 
     """Run the simulation only (no files): the link-only or the full SLAM system."""
     if scenario.source is SourceKind.SYNTHETIC:
         return run_link_only(
-            seed=scenario.seed, n_agents=scenario.agents, duration_s=scenario.duration_s,
-            drain_s=scenario.drain_s, source=scenario.synthetic, network=scenario.link,
-            protocol=scenario.protocol, memory=scenario.memory, cloud=scenario.cloud,
-            output=scenario.output, base_dir=base_dir,
+            seed=scenario.seed,
+            n_agents=scenario.agents,
+            duration_s=scenario.duration_s,
+            drain_s=scenario.drain_s,
+            source=scenario.synthetic,
+            network=scenario.link,
+            protocol=scenario.protocol,
+            memory=scenario.memory,
+            cloud=scenario.cloud,
+            output=scenario.output,
+            base_dir=base_dir,
         )
     try:
         from simulator.system.slam_run import run_slam_system
@@ -60,9 +67,15 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, base_dir: Path
         metrics = run_metrics(outcome)
         write_tables(folder, outcome.fabric, scenario.output.write_messages)
         record = run_record(
-            scenario_name=scenario.name, seed=scenario.seed, config_hash=config_hash(scenario),
-            config=resolved_config(scenario), status=outcome.status, failure_cause=outcome.failure_cause,
-            wall_time_s=time.perf_counter() - wall_start, metrics=metrics, started_at=started_at,
+            scenario_name=scenario.name,
+            seed=scenario.seed,
+            config_hash=config_hash(scenario),
+            config=resolved_config(scenario),
+            status=outcome.status,
+            failure_cause=outcome.failure_cause,
+            wall_time_s=time.perf_counter() - wall_start,
+            metrics=metrics,
+            started_at=started_at,
         )
         write_json(folder / "run.json", record)
         result.update(record=record, metrics=metrics)
@@ -71,6 +84,10 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, base_dir: Path
     assert outcome is not None  # set by fill
     log.info("run %s written to %s", scenario.name, out_dir)
     return RunResult(
-        run_dir=out_dir, status=outcome.status, failure_cause=outcome.failure_cause,
-        metrics=result["metrics"], record=result["record"], outcome=outcome,
+        run_dir=out_dir,
+        status=outcome.status,
+        failure_cause=outcome.failure_cause,
+        metrics=result["metrics"],
+        record=result["record"],
+        outcome=outcome,
     )

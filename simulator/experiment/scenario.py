@@ -160,9 +160,7 @@ def scenario_from_dict(raw: dict[str, Any], source: str | Path = "<scenario>") -
         raise ConfigError(format_validation_error(source, Scenario, exc)) from None
 
 
-def load_scenario(
-    path: str | Path, overrides: dict[str, Any] | None = None, seed: int | None = None
-) -> Scenario:
+def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None, seed: int | None = None) -> Scenario:
     """Load and validate a scenario file; `overrides` maps dotted paths to values (sweeps)."""
     path = Path(path)
     raw = load_raw_scenario(path, overrides, seed)

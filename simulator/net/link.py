@@ -11,12 +11,12 @@ admitted and use capacity although the message is lost, as with IP fragments on 
 """
 
 import math
-
-import numpy as np
 from collections import deque
 from dataclasses import dataclass
 from enum import IntEnum
 from pathlib import Path
+
+import numpy as np
 
 from simulator.net.config import LinkConfig, LossUnit
 from simulator.net.delay import DelaySampler
@@ -60,8 +60,11 @@ class Link:
         self.per_packet = config.loss_unit is LossUnit.PACKET
         uniforms = uniform_stream(component_rng(run_seed, name, "delay"))
         self.delay = DelaySampler(
-            config.delay_ms / 1000.0, config.jitter_ms / 1000.0, config.jitter_distribution,
-            config.jitter_correlation, uniforms,
+            config.delay_ms / 1000.0,
+            config.jitter_ms / 1000.0,
+            config.jitter_distribution,
+            config.jitter_correlation,
+            uniforms,
         )
         self.loss = make_loss_model(config.loss, uniform_stream(component_rng(run_seed, name, "loss")))
         self._lost = None if isinstance(self.loss, NoLossModel) else self.loss.lost
@@ -203,4 +206,3 @@ class Link:
         if self.curve is None or not self.config.rate_limited:
             return float("inf")
         return self.curve.bytes_by(t1) - self.curve.bytes_by(t0)
-

@@ -40,8 +40,18 @@ class KeyframeRecord:
     """Everything that happened to one keyframe; one row of messages.parquet."""
 
     __slots__ = (
-        "acked_s", "agent", "attempt_fates", "attempt_times", "created_s", "drop_reason", "dropped_s",
-        "in_flight", "inserted_s", "payload", "seq", "size_bytes",
+        "acked_s",
+        "agent",
+        "attempt_fates",
+        "attempt_times",
+        "created_s",
+        "drop_reason",
+        "dropped_s",
+        "in_flight",
+        "inserted_s",
+        "payload",
+        "seq",
+        "size_bytes",
     )
 
     def __init__(self, agent: int, seq: int, size_bytes: int, created_s: float, payload: object = None) -> None:

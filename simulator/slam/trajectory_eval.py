@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 from evo.core import metrics, sync
+from evo.core.geometry import GeometryException
 from evo.core.trajectory import PoseTrajectory3D
 from evo.tools import file_interface
 
@@ -22,7 +23,9 @@ def trajectory(timestamps_s: np.ndarray, poses: np.ndarray) -> PoseTrajectory3D:
     return PoseTrajectory3D(poses_se3=[np.asarray(p) for p in poses], timestamps=np.asarray(timestamps_s))
 
 
-def _associated(reference: PoseTrajectory3D, estimate: PoseTrajectory3D) -> tuple[PoseTrajectory3D, PoseTrajectory3D] | None:
+def _associated(
+    reference: PoseTrajectory3D, estimate: PoseTrajectory3D
+) -> tuple[PoseTrajectory3D, PoseTrajectory3D] | None:
     try:
         ref, est = sync.associate_trajectories(reference, estimate, max_diff=MAX_DIFF_S)
     except sync.SyncException:
@@ -39,7 +42,11 @@ def ape_rmse(reference: PoseTrajectory3D, timestamps_s: np.ndarray, poses: np.nd
         return None
     ref, est = pair
     est = copy.deepcopy(est)
-    est.align(ref, correct_scale=False)
+    try:
+        est.align(ref, correct_scale=False)
+    except GeometryException:  # a straight or in-place path: Umeyama is ill-posed, align the first poses
+        log.info("degenerate trajectory for SE(3) alignment; aligning the origins instead")
+        est.align_origin(ref)
     ape = metrics.APE(metrics.PoseRelation.translation_part)
     ape.process_data((ref, est))
     return float(ape.get_statistic(metrics.StatisticsType.rmse))

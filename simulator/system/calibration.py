@@ -25,8 +25,15 @@ from simulator.system.replay_cache import WORK_FIELDS, FrontendReplay, frontend_
 log = logging.getLogger(__name__)
 
 BACKEND_FIELDS = (
-    "bow_postings", "candidates_verified", "descriptor_pairs", "ransac_iterations", "graph_nodes",
-    "variables_reeliminated", "batch_iterations", "grid_cells_updated", "keyframes_reintegrated",
+    "bow_postings",
+    "candidates_verified",
+    "descriptor_pairs",
+    "ransac_iterations",
+    "graph_nodes",
+    "variables_reeliminated",
+    "batch_iterations",
+    "grid_cells_updated",
+    "keyframes_reintegrated",
 )
 
 
@@ -44,8 +51,11 @@ def fit_linear(features: dict[str, np.ndarray], seconds: np.ndarray) -> tuple[Li
 
 
 def calibrate(
-    sequences: list[Path], vocabulary: Vocabulary, frontend: FrontendConfig | None = None,
-    backend: BackendConfig | None = None, max_frames: int | None = None,
+    sequences: list[Path],
+    vocabulary: Vocabulary,
+    frontend: FrontendConfig | None = None,
+    backend: BackendConfig | None = None,
+    max_frames: int | None = None,
 ) -> CostModel:
     frontend = frontend or FrontendConfig()
     backend = backend or BackendConfig()
@@ -78,7 +88,10 @@ def calibrate(
         {"packet_bytes": np.array([r[0] for r in decode_rows], float)}, np.array([r[1] for r in decode_rows])
     )
     insert, insert_err = fit_linear(
-        {"keypoints": np.array([r[0] for r in insert_rows], float), "pixels": np.array([r[1] for r in insert_rows], float)},
+        {
+            "keypoints": np.array([r[0] for r in insert_rows], float),
+            "pixels": np.array([r[1] for r in insert_rows], float),
+        },
         np.array([r[2] for r in insert_rows]),
     )
     backend_cost, backend_err = fit_linear(
@@ -94,6 +107,11 @@ def calibrate(
     )
     log.info(notes)
     return CostModel(
-        tracking=tracking, encode=encode, decode=decode, backend=backend_cost, insert=insert,
-        host=f"{socket.gethostname()} ({platform.machine()}, {platform.python_version()})", notes=notes,
+        tracking=tracking,
+        encode=encode,
+        decode=decode,
+        backend=backend_cost,
+        insert=insert,
+        host=f"{socket.gethostname()} ({platform.machine()}, {platform.python_version()})",
+        notes=notes,
     )

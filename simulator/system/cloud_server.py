@@ -94,9 +94,7 @@ class BackendHost:
         else:
             host_s = self.cost.decode.seconds({"packet_bytes": len(data)}) if self.charge_decode else 0.0
             if kf is not None:
-                host_s += self.cost.insert.seconds(
-                    {"keypoints": len(kf.descriptors), "pixels": kf.depth_m.size}
-                )
+                host_s += self.cost.insert.seconds({"keypoints": len(kf.descriptors), "pixels": kf.depth_m.size})
         yield from self.processor.run(host_s, BACKEND_PRIORITY)
         done(record, kf is not None)
         if kf is not None and inserted:

@@ -56,7 +56,9 @@ class CostModel:
     def from_json(cls, data: dict[str, Any], source: str = "calibration") -> "CostModel":
         try:
             costs = {
-                op: LinearCost(float(data[op]["intercept_s"]), {k: float(v) for k, v in data[op]["coefficients_s"].items()})
+                op: LinearCost(
+                    float(data[op]["intercept_s"]), {k: float(v) for k, v in data[op]["coefficients_s"].items()}
+                )
                 for op in cls.OPERATIONS
             }
         except (KeyError, TypeError, ValueError) as exc:

@@ -27,12 +27,14 @@ class EdgeAgent:
         memory: EdgeMemory,
         memory_changed: Callable[[int], None],
         duration_s: float,
+        encode: bool = True,
     ) -> None:
         self.env = env
         self.agent = replay.agent_id
         self.replay = replay
         self.cost = cost
         self.measured = timing is Timing.MEASURED
+        self.encode = encode  # local single-device mode hands keyframes over in memory: no encoding
         self.processor = processor
         self.uploader = uploader
         self.memory = memory
@@ -53,6 +55,7 @@ class EdgeAgent:
 
     def _run(self) -> Generator[simpy.Event, Any, None]:
         env, replay = self.env, self.replay
+        uploads: list[simpy.Process] = []
         for i in range(self.n_frames):
             t_frame = float(replay.timestamps_s[i]) - self.t0
             if env.now < t_frame:
@@ -65,16 +68,19 @@ class EdgeAgent:
             seq = int(replay.keyframe_index[i])
             if seq >= 0:
                 self.keyframes_made += 1
-                env.process(self._encode_and_offer(seq))  # the upload node's own thread
+                uploads.append(env.process(self._encode_and_offer(seq)))  # the upload node's own thread
         self.done_s = env.now
+        yield simpy.AllOf(env, uploads)  # every keyframe made is offered before the agent is done
 
     def _encode_and_offer(self, seq: int) -> Generator[simpy.Event, Any, None]:
         replay = self.replay
-        host_s = (
-            float(replay.encode_s[seq]) if self.measured
-            else self.cost.encode.seconds({"raw_bytes": float(replay.raw_bytes[seq])})
-        )
-        yield from self.processor.run(host_s, BACKEND_PRIORITY)
+        if self.encode:
+            host_s = (
+                float(replay.encode_s[seq])
+                if self.measured
+                else self.cost.encode.seconds({"raw_bytes": float(replay.raw_bytes[seq])})
+            )
+            yield from self.processor.run(host_s, BACKEND_PRIORITY)
         packet = replay.packet(seq)
         if self.uploader.offer(seq, len(packet), self.env.now, packet) is Offer.BLOCKED:
             self.uploader.refuse(seq, len(packet), self.env.now, DropReason.BLOCKED_AT_EDGE)

@@ -48,8 +48,15 @@ def run_link_only(
     window_bytes = int(memory.window_keyframes * memory.window_keyframe_kb * 1000)
     memories = {a: EdgeMemory(int(memory.base_mb * BYTES_PER_MB), window_bytes) for a in range(n_agents)}
     fabric = NetworkFabric(
-        env, n_agents, network, protocol, seed, horizon, memories,
-        ack_delay_s=cloud.ack_delay_ms / 1000.0, base_dir=base_dir,
+        env,
+        n_agents,
+        network,
+        protocol,
+        seed,
+        horizon,
+        memories,
+        ack_delay_s=cloud.ack_delay_ms / 1000.0,
+        base_dir=base_dir,
     )
     for agent, uploader in fabric.uploaders.items():
         rng = component_rng(seed, "source", agent)
@@ -58,6 +65,9 @@ def run_link_only(
     done = env.process(fabric.drained(duration_s, horizon))
     env.run(until=done)
     return SimOutcome(
-        fabric=fabric, end_s=env.now, sources_stop_s=duration_s,
-        wall_time_s=time.perf_counter() - started, n_agents=n_agents,
+        fabric=fabric,
+        end_s=env.now,
+        sources_stop_s=duration_s,
+        wall_time_s=time.perf_counter() - started,
+        n_agents=n_agents,
     )

@@ -7,6 +7,7 @@ encoded keyframe packets. It is content-addressed, staged and sealed by the same
 frame cache, verified before use, and rebuilt if anything is missing or altered.
 """
 
+import hashlib
 import json
 import logging
 import shutil
@@ -14,6 +15,7 @@ import tempfile
 import time
 from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -27,8 +29,31 @@ from simulator.world.tum import TumSequence
 
 log = logging.getLogger(__name__)
 
-REPLAY_VERSION = 1  # bump when the frontend or the packet format changes what an entry holds
+REPLAY_VERSION = 1  # bump when the entry's layout changes
 WORK_FIELDS = tuple(f.name for f in fields(TrackingWork))
+# The code that decides what an entry holds: a change to any of these files is a new key.
+FRONTEND_SOURCES = (
+    "frontend.py",
+    "frontend_config.py",
+    "features.py",
+    "local_map.py",
+    "matching.py",
+    "pose.py",
+    "keyframe_selection.py",
+    "packet.py",
+    "keyframe.py",
+    "camera.py",
+)
+
+
+def frontend_code_digest() -> str:
+    slam_dir = Path(__file__).resolve().parent.parent / "slam"
+    digest = hashlib.sha256()
+    for name in FRONTEND_SOURCES:
+        path = slam_dir / name
+        digest.update(name.encode())
+        digest.update(path.read_bytes() if path.is_file() else b"missing")
+    return digest.hexdigest()[:16]
 
 
 @dataclass
@@ -87,6 +112,7 @@ def replay_key(sequence_dir: Path, config: FrontendConfig, agent_id: int) -> str
     return cache_key(
         {
             "version": REPLAY_VERSION,
+            "code": frontend_code_digest(),
             "sequence": sequence_identity(sequence_dir),
             "frontend": config.model_dump(mode="json"),
             "agent": agent_id,
@@ -100,9 +126,13 @@ def _build(sequence_dir: Path, config: FrontendConfig, agent_id: int, into: Path
     frontend = Frontend(config, seq.intrinsics, agent_id=agent_id, initial_pose=initial, distortion=seq.distortion)
     n = len(seq) if max_frames is None else min(len(seq), max_frames)
     arrays: dict[str, np.ndarray] = {
-        "timestamps_s": np.empty(n), "poses": np.empty((n, 4, 4)), "tracked": np.zeros(n, bool),
-        "segment": np.zeros(n, np.int64), "keyframe_index": np.full(n, -1, np.int64),
-        "window_bytes": np.zeros(n, np.int64), "track_s": np.zeros(n),
+        "timestamps_s": np.empty(n),
+        "poses": np.empty((n, 4, 4)),
+        "tracked": np.zeros(n, bool),
+        "segment": np.zeros(n, np.int64),
+        "keyframe_index": np.full(n, -1, np.int64),
+        "window_bytes": np.zeros(n, np.int64),
+        "track_s": np.zeros(n),
     }
     work = {k: np.zeros(n, np.int64) for k in WORK_FIELDS}
     offsets, raws, encode_s = [0], [], []
@@ -127,21 +157,33 @@ def _build(sequence_dir: Path, config: FrontendConfig, agent_id: int, into: Path
                 arrays["keyframe_index"][i] = res.keyframe.seq
                 packets.write(data)
                 offsets.append(offsets[-1] + len(data))
-    np.savez(
-        into / "frames.npz", **arrays, **{f"work_{k}": v for k, v in work.items()},
-        packet_offsets=np.array(offsets, np.int64), raw_bytes=np.array(raws, np.int64),
-        encode_s=np.array(encode_s),
-    )
+    payload: dict[str, Any] = {
+        **arrays,
+        **{f"work_{k}": v for k, v in work.items()},
+        "packet_offsets": np.array(offsets, np.int64),
+        "raw_bytes": np.array(raws, np.int64),
+        "encode_s": np.array(encode_s),
+    }
+    np.savez(into / "frames.npz", **payload)
 
 
 def _load(entry: Path, sequence_dir: Path, agent_id: int) -> FrontendReplay:
     with np.load(entry / "frames.npz") as data:
         d = {k: data[k] for k in data.files}
     return FrontendReplay(
-        agent_id=agent_id, sequence_dir=sequence_dir, timestamps_s=d["timestamps_s"], poses=d["poses"],
-        tracked=d["tracked"], segment=d["segment"], keyframe_index=d["keyframe_index"],
-        window_bytes=d["window_bytes"], work={k: d[f"work_{k}"] for k in WORK_FIELDS}, track_s=d["track_s"],
-        packet_offsets=d["packet_offsets"], raw_bytes=d["raw_bytes"], encode_s=d["encode_s"],
+        agent_id=agent_id,
+        sequence_dir=sequence_dir,
+        timestamps_s=d["timestamps_s"],
+        poses=d["poses"],
+        tracked=d["tracked"],
+        segment=d["segment"],
+        keyframe_index=d["keyframe_index"],
+        window_bytes=d["window_bytes"],
+        work={k: d[f"work_{k}"] for k in WORK_FIELDS},
+        track_s=d["track_s"],
+        packet_offsets=d["packet_offsets"],
+        raw_bytes=d["raw_bytes"],
+        encode_s=d["encode_s"],
         packets_path=entry / "packets.bin",
     )
 

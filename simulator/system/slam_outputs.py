@@ -28,7 +28,9 @@ def _median_or_none(values: list[float | None]) -> float | None:
     return float(np.median(present)) if present else None
 
 
-def write_outputs(run: "SlamRun", dirs: list[Path], work_dir: Path | None, end_s: float) -> tuple[dict[int, dict[str, Any]], dict[str, Any]]:
+def write_outputs(
+    run: "SlamRun", dirs: list[Path], work_dir: Path | None, end_s: float
+) -> tuple[dict[int, dict[str, Any]], dict[str, Any]]:
     """Per-agent metrics and overall extras; trajectories and maps into `work_dir` if given."""
     agents: dict[int, dict[str, Any]] = {}
     traj_dir = work_dir / "trajectories" if work_dir is not None else None
@@ -46,7 +48,8 @@ def write_outputs(run: "SlamRun", dirs: list[Path], work_dir: Path | None, end_s
         cloud_poses = np.array([cloud[s][1] for s in seqs]).reshape(-1, 4, 4)
         gt_path = TumSequence(directory).groundtruth_path
         metrics: dict[str, Any] = {
-            "frames": int(replay.n_frames), "frames_tracked_by_edge": n,
+            "frames": int(replay.n_frames),
+            "frames_tracked_by_edge": n,
             "frames_lost": int(np.count_nonzero(~replay.tracked[:n])),
             "keyframes_processed": int(host.processed[a]),
             "anchored_in_global_frame": host.backend.agent_frame_anchored(a),
@@ -54,7 +57,10 @@ def write_outputs(run: "SlamRun", dirs: list[Path], work_dir: Path | None, end_s
             "tracking_ms_median": _stats_ms(agent_run.tracking_latency_s)["median"],
             "tracking_ms_mean": _stats_ms(agent_run.tracking_latency_s)["mean"],
             "runtime_s": max(agent_run.done_s or end_s, host.last_done_s.get(a, 0.0)),
-            "ape_rmse_edge_m": None, "rpe_rmse_edge_m": None, "ape_rmse_cloud_m": None, "rpe_rmse_cloud_m": None,
+            "ape_rmse_edge_m": None,
+            "rpe_rmse_edge_m": None,
+            "ape_rmse_cloud_m": None,
+            "rpe_rmse_cloud_m": None,
         }
         if gt_path is not None:
             gt = read_groundtruth(gt_path)

@@ -3,18 +3,18 @@ real frames; or everything on the edge device (local single-device mode)."""
 
 import logging
 import time
-from collections.abc import Generator
+from collections.abc import Callable, Generator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import cv2
-import numpy as np
 import simpy
 
 from simulator.errors import ConfigError
 from simulator.net.config import NetworkConfig
+from simulator.net.protocol import Ingest, KeyframeRecord
 from simulator.rng import component_rng
-from simulator.slam.backend import CloudBackend
+from simulator.slam.backend import CloudBackend, ProcessReport
 from simulator.slam.vocabulary import Vocabulary, configured_vocabulary, train_from_images
 from simulator.system.cloud_server import BackendHost
 from simulator.system.compute import Processor
@@ -80,36 +80,57 @@ class SlamRun:
         if self.local:
             self.hosts = {
                 a: BackendHost(
-                    env, CloudBackend(s.backend, vocabulary), self.edge_cpus[a], cost, s.timing,
-                    component_rng(s.seed, "corrupt", a), charge_decode=False,
-                    on_processed=lambda report, a=a: self._local_memory(a),
+                    env,
+                    CloudBackend(s.backend, vocabulary),
+                    self.edge_cpus[a],
+                    cost,
+                    s.timing,
+                    component_rng(s.seed, "corrupt", a),
+                    charge_decode=False,
+                    on_processed=self._local_memory,
                 )
                 for a in range(n)
             }
             network = NetworkConfig()  # one device: no link between tracking and backend
-            ingest = lambda rec, payload, corrupted, done: self.hosts[rec.agent].ingest(rec, payload, corrupted, done)  # noqa: E731
+            ingest: Ingest = self._local_ingest
         else:
             cloud_cpu = Processor(env, s.cloud.cores, s.cloud.speed, "cloud")
-            shared = BackendHost(env, CloudBackend(s.backend, vocabulary), cloud_cpu, cost, s.timing,
-                                 component_rng(s.seed, "corrupt"))
+            shared = BackendHost(
+                env, CloudBackend(s.backend, vocabulary), cloud_cpu, cost, s.timing, component_rng(s.seed, "corrupt")
+            )
             self.hosts = {a: shared for a in range(n)}
             network = s.link
             ingest = shared.ingest
         horizon = s.duration_s + s.drain_s
         self.fabric = NetworkFabric(env, n, network, s.protocol, s.seed, horizon, self.memories, ingest=ingest)
         self.agents = [
-            EdgeAgent(env, replay, cost, s.timing, self.edge_cpus[replay.agent_id],
-                      self.fabric.uploaders[replay.agent_id], self.memories[replay.agent_id],
-                      self._memory_changed, s.duration_s)
+            EdgeAgent(
+                env,
+                replay,
+                cost,
+                s.timing,
+                self.edge_cpus[replay.agent_id],
+                self.fabric.uploaders[replay.agent_id],
+                self.memories[replay.agent_id],
+                self._memory_changed,
+                s.duration_s,
+                encode=not self.local,
+            )
             for replay in replays
         ]
         env.process(self.fabric.sample_links(s.output.timeseries_interval_s))
+
+    def _local_ingest(
+        self, record: KeyframeRecord, payload: object, corrupted: bool, done: Callable[[KeyframeRecord, bool], None]
+    ) -> None:
+        self.hosts[record.agent].ingest(record, payload, corrupted, done)  # the agent's own device
 
     def _memory_changed(self, agent: int) -> None:
         self.fabric.update_memory(agent)
         self._check_budget(agent)
 
-    def _local_memory(self, agent: int) -> None:
+    def _local_memory(self, report: ProcessReport) -> None:
+        agent = report.agent_id
         self.memories[agent].extra_bytes = self.hosts[agent].backend.memory_bytes()
         self._memory_changed(agent)
 
@@ -148,9 +169,13 @@ def run_slam_system(scenario: "Scenario", base_dir: Path | None = None, work_dir
     if run.failure_cause:
         extra["crashed_agent"] = run.crashed_agent
     return SimOutcome(
-        fabric=run.fabric, end_s=end_s, sources_stop_s=scenario.duration_s,
-        wall_time_s=time.perf_counter() - started, n_agents=len(replays), status=status,
-        failure_cause=run.failure_cause, agent_metrics=agent_metrics, extra_metrics=extra,
+        fabric=run.fabric,
+        end_s=end_s,
+        sources_stop_s=scenario.duration_s,
+        wall_time_s=time.perf_counter() - started,
+        n_agents=len(replays),
+        status=status,
+        failure_cause=run.failure_cause,
+        agent_metrics=agent_metrics,
+        extra_metrics=extra,
     )
-
-

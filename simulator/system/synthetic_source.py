@@ -32,8 +32,12 @@ class SyntheticSource:
     one period after that."""
 
     def __init__(
-        self, env: simpy.Environment, config: SyntheticSourceConfig, uploader: EdgeUploader,
-        rng: np.random.Generator, stop_s: float,
+        self,
+        env: simpy.Environment,
+        config: SyntheticSourceConfig,
+        uploader: EdgeUploader,
+        rng: np.random.Generator,
+        stop_s: float,
     ) -> None:
         self.env = env
         self.uploader = uploader

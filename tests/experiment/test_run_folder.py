@@ -14,8 +14,13 @@ from simulator.paths import PROJECT_ROOT
 
 BASELINE = PROJECT_ROOT / "scenarios/link/baseline_2agents.yaml"
 REQUIRED = (
-    "keyframes_generated", "keyframes_acked", "keyframes_dropped", "duplicates_inserted",
-    "cloud_input_kf_ratio", "q_max", "m_edge_max_bytes",
+    "keyframes_generated",
+    "keyframes_acked",
+    "keyframes_dropped",
+    "duplicates_inserted",
+    "cloud_input_kf_ratio",
+    "q_max",
+    "m_edge_max_bytes",
 )
 
 
@@ -43,10 +48,14 @@ def test_same_seed_gives_identical_run_json_metrics(tmp_path):
     scenario = load_scenario(BASELINE, overrides={"link.uplink.loss": {"model": "bernoulli", "rate": 0.1}})
     a = run_scenario(scenario, out_dir=tmp_path / "a")
     b = run_scenario(scenario, out_dir=tmp_path / "b")
-    assert json.loads((tmp_path / "a/run.json").read_text())["metrics"] == json.loads(
-        (tmp_path / "b/run.json").read_text()
-    )["metrics"]
-    other = run_scenario(load_scenario(BASELINE, overrides={"link.uplink.loss": {"model": "bernoulli", "rate": 0.1}}, seed=99), out_dir=tmp_path / "c")
+    assert (
+        json.loads((tmp_path / "a/run.json").read_text())["metrics"]
+        == json.loads((tmp_path / "b/run.json").read_text())["metrics"]
+    )
+    other = run_scenario(
+        load_scenario(BASELINE, overrides={"link.uplink.loss": {"model": "bernoulli", "rate": 0.1}}, seed=99),
+        out_dir=tmp_path / "c",
+    )
     assert a.metrics["retransmissions"] > 0
     assert other.metrics["retransmissions"] != a.metrics["retransmissions"] or other.metrics != a.metrics
     assert b.metrics == a.metrics

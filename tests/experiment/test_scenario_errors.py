@@ -17,17 +17,35 @@ def write(tmp_path, text, name="bad.yaml"):
 @pytest.mark.parametrize(
     "body,message",
     [
-        ("link:\n  uplink:\n    loss: {model: bernoulli, rate: 1.5}\n", r"bad.yaml: link.uplink.loss.rate must be in \[0, 1\], got 1.5$"),
+        (
+            "link:\n  uplink:\n    loss: {model: bernoulli, rate: 1.5}\n",
+            r"bad.yaml: link.uplink.loss.rate must be in \[0, 1\], got 1.5$",
+        ),
         ("link:\n  uplink:\n    bandwidth_mbps: -5\n", r"bad.yaml: link.uplink.bandwidth_mbps must be > 0, got -5$"),
-        ("link:\n  uplink:\n    bandwith_mbps: 5\n", r"bad.yaml: link.uplink: unknown key 'bandwith_mbps' \(did you mean 'bandwidth_mbps'\?\)"),
+        (
+            "link:\n  uplink:\n    bandwith_mbps: 5\n",
+            r"bad.yaml: link.uplink: unknown key 'bandwith_mbps' \(did you mean 'bandwidth_mbps'\?\)",
+        ),
         ("protocl: {window: 2}\n", r"bad.yaml: \(top level\): unknown key 'protocl' \(did you mean 'protocol'\?\)"),
-        ("link:\n  uplink:\n    outages: {windows_s: [[1, 5], [4, 8]]}\n", r"link.uplink.outages: windows overlap: \[1.0, 5.0\] and \[4.0, 8.0\]"),
+        (
+            "link:\n  uplink:\n    outages: {windows_s: [[1, 5], [4, 8]]}\n",
+            r"link.uplink.outages: windows overlap: \[1.0, 5.0\] and \[4.0, 8.0\]",
+        ),
         ("link:\n  uplink:\n    outages: {windows_s: [[5, 1]]}\n", r"window \[5.0, 1.0\] must end after it starts"),
         ("link:\n  uplink:\n    delay_ms: fast\n", r"link.uplink.delay_ms must be a number, got 'fast'"),
         ("protocol: {window: 2.5}\n", r"protocol.window must be an integer, got 2.5"),
-        ("link:\n  uplink:\n    jitter_distribution: gaussian\n", r"jitter_distribution must be one of 'uniform', 'normal', 'pareto' or 'paretonormal', got 'gaussian'"),
-        ("link:\n  uplink:\n    loss: {model: gilbert}\n", r"link.uplink.loss: 'model' must be one of .*, got 'gilbert'"),
-        ("link:\n  uplink: {bandwidth_mbps: 5, trace: {format: mahimahi, path: x}}\n", r"give either bandwidth_mbps or trace, not both"),
+        (
+            "link:\n  uplink:\n    jitter_distribution: gaussian\n",
+            r"jitter_distribution must be one of 'uniform', 'normal', 'pareto' or 'paretonormal', got 'gaussian'",
+        ),
+        (
+            "link:\n  uplink:\n    loss: {model: gilbert}\n",
+            r"link.uplink.loss: 'model' must be one of .*, got 'gilbert'",
+        ),
+        (
+            "link:\n  uplink: {bandwidth_mbps: 5, trace: {format: mahimahi, path: x}}\n",
+            r"give either bandwidth_mbps or trace, not both",
+        ),
         ("protocol: {policy: drop_random}\n", r"protocol.policy must be one of"),
         ("agents: 2\nlink: {agents_per_cell: 5}\n", r"agents_per_cell \(5\) is larger than agents \(2\)"),
         ("protocol: {ack_timeout_ms: 5000, max_timeout_ms: 1000}\n", r"max_timeout_ms must be >= ack_timeout_ms"),

@@ -12,6 +12,14 @@ def scenario(**raw) -> Scenario:
 
 def simulate(s: Scenario) -> SimOutcome:
     return run_link_only(
-        seed=s.seed, n_agents=s.agents, duration_s=s.duration_s, drain_s=s.drain_s, source=s.synthetic,
-        network=s.link, protocol=s.protocol, memory=s.memory, cloud=s.cloud, output=s.output,
+        seed=s.seed,
+        n_agents=s.agents,
+        duration_s=s.duration_s,
+        drain_s=s.drain_s,
+        source=s.synthetic,
+        network=s.link,
+        protocol=s.protocol,
+        memory=s.memory,
+        cloud=s.cloud,
+        output=s.output,
     )

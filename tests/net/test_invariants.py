@@ -89,7 +89,11 @@ def test_every_keyframe_is_accounted_for_and_bounds_hold(s):
                 assert r.drop_reason
         stats = up.stats
         statuses = [r.status for r in up.records]
-        assert stats.generated == len(up.records) == statuses.count("acked") + statuses.count("dropped") + statuses.count("queued")
+        assert (
+            stats.generated
+            == len(up.records)
+            == statuses.count("acked") + statuses.count("dropped") + statuses.count("queued")
+        )
         assert statuses.count("queued") == len(up.queue)
         for _, q, queue_bytes, _ in up.trace:
             assert queue_bytes <= budget
@@ -122,7 +126,9 @@ def test_same_scenario_and_seed_give_identical_metrics(s):
 def test_fifo_order_without_jitter(bandwidth, delay, sends, outage_start):
     """No jitter: messages arrive in the order they were sent (rate-limited or not)."""
     outages = {"windows_s": [[outage_start, outage_start + 2.0]]} if outage_start is not None else {}
-    link = Link(LinkConfig(bandwidth_mbps=bandwidth, delay_ms=delay, queue={"bytes": 10**9}, outages=outages), 1, "u", 100)
+    link = Link(
+        LinkConfig(bandwidth_mbps=bandwidth, delay_ms=delay, queue={"bytes": 10**9}, outages=outages), 1, "u", 100
+    )
     t, arrivals = 0.0, []
     for gap, size in sends:
         t += gap

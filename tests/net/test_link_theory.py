@@ -35,7 +35,8 @@ def test_md1_mean_waiting_time_matches_pollaczek_khinchine():
     """M/D/1: W_q = rho / (2 mu (1 - rho)). Window and buffers large so the link is the only queue."""
     rate_hz, size_mb, bw = 1.9, 0.5, 10.0
     s = scenario(
-        duration_s=20000, seed=3,
+        duration_s=20000,
+        seed=3,
         synthetic={"arrival": "poisson", "rate_hz": rate_hz, "mean_size_mb": size_mb},
         link={"uplink": {"bandwidth_mbps": bw, "queue": {"bytes": 10**12}}},
         protocol={"window": 100000, "ack_timeout_ms": 10**7, "max_timeout_ms": 10**7, "budget_mb": 10**6},
@@ -99,7 +100,8 @@ def test_mahimahi_single_opportunity_file_is_12_mbps(tmp_path):
 def test_outage_queue_rises_by_rate_times_duration_then_drains_at_spare_capacity():
     rate_hz, size_mb, bw, outage = 1.9, 0.5, 10.0, (20.0, 50.0)
     s = scenario(
-        duration_s=300, seed=2,
+        duration_s=300,
+        seed=2,
         synthetic={"rate_hz": rate_hz, "mean_size_mb": size_mb, "random_phase": False},
         link={"uplink": {"bandwidth_mbps": bw, "queue": {"bytes": 10**10}, "outages": {"windows_s": [list(outage)]}}},
         protocol={"window": 4, "ack_timeout_ms": 10**6, "max_timeout_ms": 10**6},

@@ -21,9 +21,7 @@ def _stream(seed=0):
     return uniform_stream(np.random.default_rng(seed))
 
 
-@pytest.mark.parametrize(
-    "p,r,bad,good", [(0.05, 0.3, 1.0, 0.0), (0.01, 0.5, 0.8, 0.02), (0.2, None, 1.0, 0.0)]
-)
+@pytest.mark.parametrize("p,r,bad,good", [(0.05, 0.3, 1.0, 0.0), (0.01, 0.5, 0.8, 0.02), (0.2, None, 1.0, 0.0)])
 def test_gilbert_elliott_stationary_loss_rate(p, r, bad, good):
     cfg = GilbertElliottLoss(p=p, r=r, loss_in_bad=bad, loss_in_good=good)
     model = GilbertElliottModel(cfg.p, cfg.r_effective, cfg.loss_in_bad, cfg.loss_in_good, _stream(1))
