@@ -151,10 +151,16 @@ class QueuePolicy(StrEnum):
     DROP_NEWEST = "drop_newest"
 
 
+class TimeoutMode(StrEnum):
+    FIXED = "fixed"  # the paper's T_ack
+    ADAPTIVE = "adaptive"  # RFC 6298: SRTT + 4 RTTVAR from ACKs of first attempts (Karn), at least T_ack
+
+
 class ProtocolConfig(StrictModel):
     """Upload-acknowledge-release: the edge keeps a keyframe in Q_t until the cloud's ACK."""
 
-    ack_timeout_ms: PositiveFloat = 1000.0  # T_ack
+    ack_timeout_ms: PositiveFloat = 1000.0  # T_ack (the minimum in adaptive mode)
+    ack_timeout_mode: TimeoutMode = TimeoutMode.FIXED
     backoff_factor: PositiveFloat = 2.0  # timeout multiplies by this on each retry ...
     max_timeout_ms: PositiveFloat = 8000.0  # ... up to this
     max_retries: PositiveInt | None = None  # None: retry until acknowledged (the paper's mechanism)

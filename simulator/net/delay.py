@@ -46,6 +46,12 @@ class DelaySampler:
         self.correlation = correlation
         self._uniforms = uniforms
         self._last_u = 0.5
+        if jitter_s > 0 and distribution is JitterDistribution.UNIFORM and not correlation:
+            self.sample = self._uniform_sample  # type: ignore[method-assign]  # the common case, fast
+
+    def _uniform_sample(self) -> float:
+        value = self.delay_s + self.jitter_s * (2.0 * self._uniforms() - 1.0)
+        return value if value > 0.0 else 0.0
 
     def sample(self) -> float:
         if self.jitter_s == 0.0:

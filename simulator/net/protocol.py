@@ -18,7 +18,7 @@ from enum import Enum
 
 import simpy
 
-from simulator.net.config import ProtocolConfig, QueuePolicy
+from simulator.net.config import ProtocolConfig, QueuePolicy, TimeoutMode
 from simulator.net.link import Fate, Link
 
 
@@ -127,7 +127,11 @@ class EdgeUploader:
         self.stats = UploaderStats()
         self._space_waiter: simpy.Event | None = None
         t_ack, t_max = config.ack_timeout_ms / 1000.0, config.max_timeout_ms / 1000.0
+        self._t_ack, self._t_max = t_ack, t_max
         self._timeouts = [min(t_ack * config.backoff_factor**k, t_max) for k in range(64)]
+        self._adaptive = config.ack_timeout_mode is TimeoutMode.ADAPTIVE
+        self._srtt: float | None = None  # RFC 6298 state (adaptive mode)
+        self._rttvar = 0.0
         self._deadlines: list[tuple[float, int, int]] = []  # heap of (deadline, seq, attempt)
         self._timer_at = float("inf")  # when the armed retransmission timer fires
 
@@ -285,6 +289,8 @@ class EdgeUploader:
 
     def _expire(self, record: KeyframeRecord, attempt: int) -> None:
         self.stats.timeouts += 1
+        if self._adaptive:  # RFC 6298 5.5: keep the backed-off timeout until a valid sample arrives
+            self._set_rto(self._timeouts[0] * self.config.backoff_factor)
         record.in_flight = False
         self._in_flight -= 1
         max_retries = self.config.max_retries
@@ -307,10 +313,31 @@ class EdgeUploader:
             return
         record.acked_s = self.env.now
         record.payload = None  # release the cached copy
+        if self._adaptive and len(record.attempt_times) == 1:  # Karn: only unambiguous samples
+            self._update_rto(record.acked_s - record.attempt_times[0])
         stats.acked += 1
         self._remove(record)
         if self._ready:
             self._pump()
+
+    def _update_rto(self, rtt_s: float) -> None:
+        """RFC 6298 (alpha 1/8, beta 1/4, K = 4), never below T_ack nor above max_timeout_ms."""
+        if self._srtt is None:
+            self._srtt, self._rttvar = rtt_s, rtt_s / 2.0
+        else:
+            self._rttvar = 0.75 * self._rttvar + 0.25 * abs(self._srtt - rtt_s)
+            self._srtt = 0.875 * self._srtt + 0.125 * rtt_s
+        self._set_rto(max(self._t_ack, self._srtt + 4.0 * self._rttvar))
+
+    def _set_rto(self, rto_s: float) -> None:
+        rto = min(rto_s, self._t_max)
+        factor = self.config.backoff_factor
+        self._timeouts = [min(rto * factor**k, self._t_max) for k in range(64)]
+
+    @property
+    def rto_s(self) -> float:
+        """The current retransmission timeout of a first attempt."""
+        return self._timeouts[0]
 
     @property
     def q_len(self) -> int:

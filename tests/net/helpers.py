@@ -1,7 +1,8 @@
 """Small builders shared by the network tests."""
 
+from simulator.experiment.runner import simulate as simulate_scenario
 from simulator.experiment.scenario import Scenario, scenario_from_dict
-from simulator.system.link_only import SimOutcome, run_link_only
+from simulator.system.link_only import SimOutcome
 
 
 def scenario(**raw) -> Scenario:
@@ -11,15 +12,4 @@ def scenario(**raw) -> Scenario:
 
 
 def simulate(s: Scenario) -> SimOutcome:
-    return run_link_only(
-        seed=s.seed,
-        n_agents=s.agents,
-        duration_s=s.duration_s,
-        drain_s=s.drain_s,
-        source=s.synthetic,
-        network=s.link,
-        protocol=s.protocol,
-        memory=s.memory,
-        cloud=s.cloud,
-        output=s.output,
-    )
+    return simulate_scenario(s)

@@ -116,3 +116,20 @@ def test_queue_trace_records_every_change():
     up.offer(0, 1000, 0.0)
     env.run(until=1)
     assert up.trace == [(0.0, 0, 0, 0), (0.0, 1, 1000, 0), (pytest.approx(0.3), 0, 0, 0)]
+
+
+def test_adaptive_timeout_follows_the_round_trip_and_avoids_spurious_retransmissions():
+    from tests.net.helpers import scenario, simulate
+
+    raw = dict(
+        agents=2, synthetic={"rate_hz": 1.9, "mean_size_mb": 0.5}, duration_s=60,
+        link={"uplink": {"bandwidth_mbps": 10, "queue": {"bytes": 10**9}}, "agents_per_cell": 2},
+        protocol={"window": 4, "ack_timeout_ms": 500, "max_timeout_ms": 30000},
+    )
+    fixed = simulate(scenario(**raw))
+    raw["protocol"] = {**raw["protocol"], "ack_timeout_mode": "adaptive"}
+    adaptive = simulate(scenario(**raw))
+    fixed_rtx = sum(u.stats.retransmissions for u in fixed.fabric.uploaders.values())
+    adaptive_rtx = sum(u.stats.retransmissions for u in adaptive.fabric.uploaders.values())
+    assert fixed_rtx > 50 and adaptive_rtx < fixed_rtx / 5
+    assert all(u.rto_s > 0.5 for u in adaptive.fabric.uploaders.values())

@@ -1,0 +1,70 @@
+"""Link-only speed: 100 agents x 1 simulated hour at 1.9 keyframes/s with ACKs, 5 % loss and jitter.
+
+Reported as keyframe round trips per wall second (target >= 50,000 on this 2-core machine, i.e.
+the ~684,000 keyframes in under 15 s), and as a ratio to SimPy's bare timeout rate measured in the
+same process, which is what this machine's load does not move (target >= 50,000 / 1.5 M = 0.033).
+"""
+
+import statistics
+import time
+
+import pytest
+import simpy
+
+from simulator.experiment.scenario import scenario_from_dict
+from simulator.system.link_only import run_link_only
+
+FLEET = {
+    "name": "bench_fleet_100",
+    "seed": 1,
+    "duration_s": 3600,
+    "drain_s": 30,
+    "agents": 100,
+    "synthetic": {"rate_hz": 1.9, "mean_size_mb": 0.5},
+    "link": {
+        "uplink": {"bandwidth_mbps": 50, "delay_ms": 50, "jitter_ms": 20, "loss": {"model": "bernoulli", "rate": 0.05}},
+        "downlink": {"delay_ms": 50, "jitter_ms": 20, "loss": {"model": "bernoulli", "rate": 0.05}},
+    },
+    "output": {"timeseries_interval_s": 10},
+}
+
+
+def bare_timeouts_per_s(n: int = 500_000) -> float:
+    env = simpy.Environment()
+
+    def proc():
+        for _ in range(n):
+            yield env.timeout(1)
+
+    env.process(proc())
+    start = time.perf_counter()
+    env.run()
+    return n / (time.perf_counter() - start)
+
+
+@pytest.mark.bench
+def test_fleet_link_only_round_trips_per_second(bench_report):
+    s = scenario_from_dict(FLEET)
+    rates, walls, ratios = [], [], []
+    for _ in range(3):
+        simpy_rate = bare_timeouts_per_s()
+        out = run_link_only(
+            seed=s.seed, n_agents=s.agents, duration_s=s.duration_s, drain_s=s.drain_s, source=s.synthetic,
+            network=s.link, protocol=s.protocol, memory=s.memory, cloud=s.cloud, output=s.output,
+        )
+        n = sum(u.stats.generated for u in out.fabric.uploaders.values())
+        assert out.fabric.receiver.stats.inserted == n  # every keyframe made it
+        rates.append(n / out.wall_time_s)
+        walls.append(out.wall_time_s)
+        ratios.append(rates[-1] / simpy_rate)
+    bench_report(
+        "net",
+        {
+            "keyframes": n,
+            "wall_s_median": statistics.median(walls),
+            "round_trips_per_s_median": statistics.median(rates),
+            "ratio_to_bare_simpy_timeouts_median": statistics.median(ratios),
+            "target_round_trips_per_s": 50_000,
+            "target_ratio": 50_000 / 1.5e6,
+        },
+    )
