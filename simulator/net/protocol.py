@@ -148,7 +148,9 @@ class EdgeUploader:
 
     # --- producer side ------------------------------------------------------------------------
     def offer(self, seq: int, size_bytes: int, created_s: float, payload: object = None) -> Offer:
-        if self._fits(size_bytes):
+        if self.queue_bytes + size_bytes <= self.budget_bytes and (
+            self.max_count is None or len(self.queue) < self.max_count
+        ):
             self._accept(seq, size_bytes, created_s, payload)
             return Offer.ACCEPTED
         if size_bytes > self.budget_bytes:  # could never fit, whatever the policy
@@ -385,13 +387,20 @@ class CloudReceiver:
         self._ingest = ingest
         self.ack_delay_s = ack_delay_s
         self.inserted: set[tuple[int, int]] = set()
-        self.stats = ReceiverStats()
         self.per_agent: defaultdict[int, ReceiverStats] = defaultdict(ReceiverStats)
+        self._ack_bytes = config.ack_size_bytes
+
+    @property
+    def stats(self) -> ReceiverStats:
+        """The sums over agents."""
+        total = ReceiverStats()
+        for s in self.per_agent.values():
+            for key, value in vars(s).items():
+                setattr(total, key, getattr(total, key) + value)
+        return total
 
     def deliver(self, record: KeyframeRecord, payload: object, corrupted: bool) -> None:
-        stats, agent_stats = self.stats, self.per_agent[record.agent]
-        stats.received += 1
-        agent_stats.received += 1
+        self.per_agent[record.agent].received += 1
         if not corrupted and (record.agent, record.seq) in self.inserted:
             self._duplicate(record)
         elif self._ingest is not None:
@@ -400,9 +409,9 @@ class CloudReceiver:
             self._ingested(record, not corrupted)
 
     def _ingested(self, record: KeyframeRecord, ok: bool) -> None:
+        agent_stats = self.per_agent[record.agent]
         if not ok:
-            self.stats.malformed += 1
-            self.per_agent[record.agent].malformed += 1
+            agent_stats.malformed += 1
             return
         key = (record.agent, record.seq)
         if key in self.inserted:  # two copies were decoding at once
@@ -410,25 +419,24 @@ class CloudReceiver:
             return
         self.inserted.add(key)
         record.inserted_s = self.env.now
-        self.stats.inserted += 1
-        self.per_agent[record.agent].inserted += 1
+        agent_stats.inserted += 1
         self.send_ack(record.agent, record.seq)
 
     def _duplicate(self, record: KeyframeRecord) -> None:
-        self.stats.duplicates += 1
         self.per_agent[record.agent].duplicates += 1
         self.send_ack(record.agent, record.seq)  # our first ACK was lost: acknowledge again
 
     def send_ack(self, agent: int, seq: int) -> None:
         env = self.env
-        send_at = env.now + self.ack_delay_s
-        fate, arrival = self.downlinks[agent].transmit(send_at, self.config.ack_size_bytes)
-        self.stats.acks_sent += 1
+        now = env.now
+        fate, arrival = self.downlinks[agent].transmit(now + self.ack_delay_s, self._ack_bytes)
+        self.per_agent[agent].acks_sent += 1
         if fate is Fate.DELIVERED or fate is Fate.CORRUPTED:
-            delay = arrival - env.now
-            event = env.timeout(delay if delay > 0.0 else 0.0, value=(agent, seq, fate is Fate.CORRUPTED))
-            event.callbacks.append(self._ack_arrived)
+            delay = arrival - now
+            value = (self.uploaders[agent].on_ack, seq, fate is Fate.CORRUPTED)
+            env.timeout(delay if delay > 0.0 else 0.0, value).callbacks.append(self._ack_arrived)
 
-    def _ack_arrived(self, event: simpy.Event) -> None:
-        agent, seq, corrupted = event._value  # a processed Timeout's value
-        self.uploaders[agent].on_ack(seq, corrupted)
+    @staticmethod
+    def _ack_arrived(event: simpy.Event) -> None:
+        on_ack, seq, corrupted = event._value  # a processed Timeout's value
+        on_ack(seq, corrupted)

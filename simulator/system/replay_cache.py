@@ -21,9 +21,10 @@ import numpy as np
 
 from simulator.errors import CacheError
 from simulator.paths import cache_dir
-from simulator.slam.frontend import Frontend, TrackingWork
+from simulator.slam.frontend import TrackingWork
 from simulator.slam.frontend_config import FrontendConfig
 from simulator.slam.packet import encode_keyframe, raw_size
+from simulator.slam.vo import frontend_for_sequence
 from simulator.world.cache import cache_key, file_sha256, verify_entry, write_manifest
 from simulator.world.tum import TumSequence
 
@@ -43,6 +44,9 @@ FRONTEND_SOURCES = (
     "packet.py",
     "keyframe.py",
     "camera.py",
+    "measurements.py",
+    "vo.py",
+    "../world/tum.py",  # the camera defaults of real sequences
 )
 
 
@@ -122,8 +126,7 @@ def replay_key(sequence_dir: Path, config: FrontendConfig, agent_id: int) -> str
 
 def _build(sequence_dir: Path, config: FrontendConfig, agent_id: int, into: Path, max_frames: int | None) -> None:
     seq = TumSequence(sequence_dir)
-    initial = seq.base_T_cam if seq.base_T_cam is not None else np.eye(4)
-    frontend = Frontend(config, seq.intrinsics, agent_id=agent_id, initial_pose=initial, distortion=seq.distortion)
+    frontend = frontend_for_sequence(seq, config, agent_id)  # the sequence's camera, distortion and mount
     n = len(seq) if max_frames is None else min(len(seq), max_frames)
     arrays: dict[str, np.ndarray] = {
         "timestamps_s": np.empty(n),

@@ -58,9 +58,6 @@ class SyntheticSource:
         if self.env.now + gap_s < self.stop_s:
             self.env.timeout(gap_s).callbacks.append(self._arrival)
 
-    def _gap(self) -> float:
-        return float(self.rng.exponential(self.period_s)) if self.poisson else self.period_s
-
     def _arrival(self, _event: simpy.Event) -> None:
         self._offer(self.next_size(), self.env.now)
 
@@ -70,7 +67,9 @@ class SyntheticSource:
             self.uploader.space_freed().callbacks.append(self._retry)
             return
         self.seq += 1
-        self._schedule(self._gap())
+        gap = float(self.rng.exponential(self.period_s)) if self.poisson else self.period_s
+        if self.env.now + gap < self.stop_s:
+            self.env.timeout(gap).callbacks.append(self._arrival)
 
     def _retry(self, _event: simpy.Event) -> None:
         held, self._held = self._held, None
