@@ -16,7 +16,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument("sequences", type=Path, nargs="+", help="TUM-layout sequence directories")
     train.add_argument("--out", type=Path, default=None, help="also copy the tree (.npz) to PATH")
     train.add_argument("--k", type=int, default=10, help="branching factor (default 10)")
-    train.add_argument("--depth", type=int, default=4, help="levels L (default 4: up to k^L words)")
+    train.add_argument("--depth", type=int, default=5, help="levels L (default 5: up to k^L words)")
     train.add_argument("--every", type=int, default=5, help="use every N-th frame (default 5)")
     train.add_argument("--features", type=int, default=1000, help="ORB features per frame (default 1000)")
     train.add_argument("--seed", type=int, default=0, help="k-means++ seed")
@@ -41,8 +41,10 @@ def run_train(args: argparse.Namespace) -> int:
         for i in range(0, len(seq), args.every):
             images.append(cv2.cvtColor(seq[i].rgb, cv2.COLOR_RGB2GRAY))
     voc, path, cached = train_from_images(images, args.k, args.depth, args.seed, args.features)
-    print(f"vocabulary: {voc.n_words} words (k={voc.k}, L={voc.depth}) from {len(images)} frames, "
-          f"{'cached' if cached else 'trained'}: {path}")
+    print(
+        f"vocabulary: {voc.n_words} words (k={voc.k}, L={voc.depth}) from {len(images)} frames, "
+        f"{'cached' if cached else 'trained'}: {path}"
+    )
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(path, args.out)
@@ -54,6 +56,8 @@ def run_info(args: argparse.Namespace) -> int:
     from simulator.slam.vocabulary import load_vocabulary
 
     voc = load_vocabulary(args.path)
-    print(f"{args.path}: {voc.n_words} words, k={voc.k}, L={voc.depth}, {len(voc.parents)} nodes, "
-          f"{int((voc.word_weights > 0).sum())} with positive idf")
+    print(
+        f"{args.path}: {voc.n_words} words, k={voc.k}, L={voc.depth}, {len(voc.parents)} nodes, "
+        f"{int((voc.word_weights > 0).sum())} with positive idf"
+    )
     return 0

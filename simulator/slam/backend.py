@@ -23,14 +23,13 @@ import numpy as np
 
 from simulator.slam.backend_config import BackendConfig
 from simulator.slam.bow_database import BowDatabase
-from simulator.slam.fusion import fuse_grids
+from simulator.slam.fusion import FusedMap, fuse_grids
 from simulator.slam.keyframe import Keyframe
 from simulator.slam.keyframe_db import KeyframeDatabase, KeyframeRecord, keypoint_points
 from simulator.slam.loop_closure import LoopDetector, LoopResult
-from simulator.slam.map_io import OccupancyMap, map_from_probability
 from simulator.slam.occupancy import InverseSensorModel, OccupancyGrid, depth_points_cam
 from simulator.slam.pose_graph import FactorSpec, PoseGraph, pose_key, sigmas6
-from simulator.slam.vocabulary import Vocabulary
+from simulator.slam.vocabulary import Vocabulary, configured_vocabulary
 
 logger = logging.getLogger(__name__)
 
@@ -69,16 +68,6 @@ class ProcessReport:
     anchored_agents: list[int] = field(default_factory=list)  # agents tied into the global frame now
 
 
-@dataclass
-class FusedMap:
-    prob: np.ndarray  # rows = y (row 0 lowest), p_unknown where no agent observed
-    origin_xy: tuple[float, float]  # lower-left corner in the global frame
-    resolution_m: float
-
-    def to_map(self, p_unknown: float = -1.0) -> OccupancyMap:
-        return map_from_probability(self.prob, self.resolution_m, self.origin_xy, p_unknown)
-
-
 class CloudBackend:
     def __init__(self, config: BackendConfig, vocabulary: Vocabulary) -> None:
         self.config = config
@@ -87,20 +76,30 @@ class CloudBackend:
         self.bow_db = BowDatabase(vocabulary.n_words)
         self.detector = LoopDetector(config, self.keyframes, self.bow_db)
         self.graph = PoseGraph(
-            kernel=config.robust_kernel, kernel_width=config.robust_kernel_width,
+            kernel=config.robust_kernel,
+            kernel_width=config.robust_kernel_width,
             relinearize_threshold=config.isam2_relinearize_threshold,
-            batch_max_iterations=config.batch_max_iterations, batch_relative_tol=config.batch_relative_error_tol,
+            batch_max_iterations=config.batch_max_iterations,
+            batch_relative_tol=config.batch_relative_error_tol,
             gnc_inlier_threshold=config.gnc_inlier_threshold,
         )
-        self.model = InverseSensorModel(config.l_occ, config.l_free, config.l_prior, config.l_min, config.l_max,
-                                        config.delta_m)
+        self.model = InverseSensorModel(
+            config.l_occ, config.l_free, config.l_prior, config.l_min, config.l_max, config.delta_m
+        )
         self._grids: dict[int, OccupancyGrid] = {}
         self._anchors: dict[int, np.ndarray] = {0: np.eye(4)}  # agent -> T_global_odom
         self._priors: dict[int, list[tuple[int, int, bool]]] = {}  # agent -> [(spec index, seq, strong)]
         self._pending_inter: list[LoopResult] = []
         self._loops = {"intra": 0, "inter": 0}
+        self._cast_pose: dict[int, np.ndarray] = {}  # entry -> pose its scan was ray-cast at
         self._fused: FusedMap | None = None
         self._fused_dirty = True
+
+    @classmethod
+    def from_config(cls, config: BackendConfig) -> "CloudBackend":
+        """A backend with the vocabulary that `config.vocabulary` names (DataError if none or unreadable)."""
+        src = config.vocabulary
+        return cls(config, configured_vocabulary(src.dbow2_path, src.trained_path))
 
     # ------------------------------------------------------------------------------ insertion
     def insert(self, kf: Keyframe) -> bool:
@@ -110,15 +109,30 @@ class CloudBackend:
         cfg = self.config
         intr = kf.intrinsics
         bow, nodes = self.vocabulary.transform_with_nodes(kf.descriptors, cfg.match_level)
-        scan = depth_points_cam(kf.depth_m, intr.fx, intr.fy, intr.cx, intr.cy, cfg.pixel_stride,
-                                cfg.min_depth_m, min(cfg.max_depth_m, cfg.max_range_m))
+        scan = depth_points_cam(
+            kf.depth_m,
+            intr.fx,
+            intr.fy,
+            intr.cx,
+            intr.cy,
+            cfg.pixel_stride,
+            cfg.min_depth_m,
+            min(cfg.max_depth_m, cfg.max_range_m),
+        )
         record = KeyframeRecord(
-            entry=len(self.keyframes), agent_id=kf.agent_id, seq=kf.seq, timestamp_s=float(kf.timestamp_s),
-            segment=kf.segment, intrinsics=intr, pose_odom_cam=np.array(kf.pose_world_cam, dtype=np.float64),
+            entry=len(self.keyframes),
+            agent_id=kf.agent_id,
+            seq=kf.seq,
+            timestamp_s=float(kf.timestamp_s),
+            segment=kf.segment,
+            intrinsics=intr,
+            pose_odom_cam=np.array(kf.pose_world_cam, dtype=np.float64),
             keypoints_uv=np.asarray(kf.keypoints_uv, dtype=np.float32),
             descriptors=np.ascontiguousarray(kf.descriptors, dtype=np.uint8),
             points_cam=keypoint_points(kf, cfg.min_depth_m, cfg.max_depth_m),
-            bow=bow, desc_nodes=nodes, scan_cam=scan,
+            bow=bow,
+            desc_nodes=nodes,
+            scan_cam=scan,
             rgb=kf.rgb.copy() if cfg.store_images else None,
             depth_m=kf.depth_m.copy() if cfg.store_images else None,
         )
@@ -143,8 +157,14 @@ class CloudBackend:
         accepted: list[LoopResult] = []
         if self.config.loop_closure:
             q = self.detector.query(record)
-            for name in ("bow_words", "bow_postings", "candidates_scored", "candidates_verified",
-                         "descriptor_pairs", "ransac_iterations"):
+            for name in (
+                "bow_words",
+                "bow_postings",
+                "candidates_scored",
+                "candidates_verified",
+                "descriptor_pairs",
+                "ransac_iterations",
+            ):
                 setattr(w, name, getattr(q.work, name))
             report.loops = q.results
             for res in q.results:
@@ -168,9 +188,14 @@ class CloudBackend:
         if accepted and self.config.reconstruct_after_loop:
             agents = {r.query[0] for r in accepted} | {r.candidate[0] for r in accepted} | set(self._anchors)
             for agent in sorted(agents):
-                cells, n = self._rebuild_grid(agent)
-                w.grid_cells_updated += cells
-                w.keyframes_reintegrated += n
+                if self._moved(agent):
+                    cells, n = self._rebuild_grid(agent)
+                    w.grid_cells_updated += cells
+                    w.keyframes_reintegrated += n
+                elif agent == record.agent_id:
+                    w.grid_cells_updated += self._integrate(record)
+            if record.agent_id not in agents:
+                w.grid_cells_updated += self._integrate(record)
         else:
             w.grid_cells_updated += self._integrate(record)
         self._fused_dirty = True
@@ -179,8 +204,11 @@ class CloudBackend:
     def _add_to_graph(self, rec: KeyframeRecord) -> None:
         cfg = self.config
         key = pose_key(rec.agent_id, rec.seq)
-        same = [r for r in self.keyframes.agent_records(rec.agent_id)
-                if r.in_graph and r.segment == rec.segment and r.seq != rec.seq]
+        same = [
+            r
+            for r in self.keyframes.agent_records(rec.agent_id)
+            if r.in_graph and r.segment == rec.segment and r.seq != rec.seq
+        ]
         earlier = [r for r in same if r.seq < rec.seq]
         later = [r for r in same if r.seq > rec.seq]
         anchor = self._anchors.get(rec.agent_id, np.eye(4))
@@ -189,15 +217,19 @@ class CloudBackend:
             z = np.linalg.inv(nb.pose_odom_cam) @ rec.pose_odom_cam  # nb -> rec
             nb_key = pose_key(nb.agent_id, nb.seq)
             self.graph.add_node(key, self.graph.pose(nb_key) @ z)
-            self.graph.add_factor(FactorSpec("odom", (nb_key, key), z,
-                                             sigmas6(cfg.odom_sigma_rot_rad, cfg.odom_sigma_trans_m)))
+            self.graph.add_factor(
+                FactorSpec("odom", (nb_key, key), z, sigmas6(cfg.odom_sigma_rot_rad, cfg.odom_sigma_trans_m))
+            )
             return
         first_of_agent = not any(r.in_graph for r in self.keyframes.agent_records(rec.agent_id))
         strong = first_of_agent and (rec.agent_id == 0 or rec.agent_id not in self._anchors)
         prior = anchor @ rec.pose_odom_cam
         self.graph.add_node(key, prior)
-        sig = (sigmas6(cfg.prior_sigma_rot_rad, cfg.prior_sigma_trans_m) if strong
-               else sigmas6(cfg.segment_prior_sigma_rot_rad, cfg.segment_prior_sigma_trans_m))
+        sig = (
+            sigmas6(cfg.prior_sigma_rot_rad, cfg.prior_sigma_trans_m)
+            if strong
+            else sigmas6(cfg.segment_prior_sigma_rot_rad, cfg.segment_prior_sigma_trans_m)
+        )
         idx = self.graph.add_factor(FactorSpec("prior", (key,), prior, sig, tag=f"agent{rec.agent_id}"))
         self._priors.setdefault(rec.agent_id, []).append((idx, rec.seq, strong))
 
@@ -205,8 +237,13 @@ class CloudBackend:
     def _loop_spec(self, res: LoopResult) -> FactorSpec:
         cfg = self.config
         assert res.relative_pose is not None
-        return FactorSpec("loop", (pose_key(*res.candidate), pose_key(*res.query)), res.relative_pose,
-                          sigmas6(cfg.loop_sigma_rot_rad, cfg.loop_sigma_trans_m), robust=True)
+        return FactorSpec(
+            "loop",
+            (pose_key(*res.candidate), pose_key(*res.query)),
+            res.relative_pose,
+            sigmas6(cfg.loop_sigma_rot_rad, cfg.loop_sigma_trans_m),
+            robust=True,
+        )
 
     def _apply_loops(self, accepted: list[LoopResult], report: ProcessReport) -> gtsam.Values | None:
         """Add accepted loops; returns the initial values for the batch step (None without a loop)."""
@@ -267,9 +304,15 @@ class CloudBackend:
             assert rec is not None
             key = pose_key(new, seq)
             prior = self._anchors[new] @ rec.pose_odom_cam
-            idx = self.graph.add_factor(FactorSpec(
-                "prior", (key,), prior, sigmas6(cfg.segment_prior_sigma_rot_rad, cfg.segment_prior_sigma_trans_m),
-                tag=f"agent{new}"))
+            idx = self.graph.add_factor(
+                FactorSpec(
+                    "prior",
+                    (key,),
+                    prior,
+                    sigmas6(cfg.segment_prior_sigma_rot_rad, cfg.segment_prior_sigma_trans_m),
+                    tag=f"agent{new}",
+                )
+            )
             self._priors[new].append((idx, seq, False))
         self.graph.add_factor(self._loop_spec(res))
         keys = [pose_key(new, r.seq) for r in self.keyframes.agent_records(new) if r.in_graph]
@@ -284,9 +327,26 @@ class CloudBackend:
             g = self._grids[agent] = OccupancyGrid(self.config.resolution_m, self.model)
         return g
 
+    def _moved(self, agent: int) -> bool:
+        """Did any of the agent's keyframes move (since it was ray-cast) by more than the thresholds?"""
+        cfg = self.config
+        est = self.graph.estimate()
+        for rec in self.keyframes.agent_records(agent):
+            old = self._cast_pose.get(rec.entry)
+            if old is None:
+                continue
+            new = est.atPose3(pose_key(agent, rec.seq)).matrix()
+            if np.linalg.norm(new[:3, 3] - old[:3, 3]) > cfg.reconstruct_min_shift_m:
+                return True
+            cos = (np.trace(old[:3, :3].T @ new[:3, :3]) - 1.0) / 2.0
+            if np.arccos(np.clip(cos, -1.0, 1.0)) > cfg.reconstruct_min_rotation_rad:
+                return True
+        return False
+
     def _integrate(self, rec: KeyframeRecord, pose: np.ndarray | None = None) -> int:
         cfg = self.config
         t = self.graph.pose(pose_key(rec.agent_id, rec.seq)) if pose is None else pose
+        self._cast_pose[rec.entry] = t
         pts = rec.scan_cam.astype(np.float64) @ t[:3, :3].T + t[:3, 3]
         return self._grid(rec.agent_id).integrate_points(pts, t[:3, 3], cfg.z_min_m, cfg.z_max_m, cfg.max_range_m)
 
@@ -326,16 +386,25 @@ class CloudBackend:
     def optimized_poses(self, agent_id: int) -> dict[int, tuple[float, np.ndarray]]:
         """seq -> (timestamp_s, 4x4 camera-to-world) in the global frame (own frame if not anchored)."""
         est = self.graph.estimate()
-        return {r.seq: (r.timestamp_s, est.atPose3(pose_key(agent_id, r.seq)).matrix())
-                for r in self.keyframes.agent_records(agent_id) if r.in_graph}
+        return {
+            r.seq: (r.timestamp_s, est.atPose3(pose_key(agent_id, r.seq)).matrix())
+            for r in self.keyframes.agent_records(agent_id)
+            if r.in_graph
+        }
 
     def agent_frame_anchored(self, agent_id: int) -> bool:
         return agent_id in self._anchors
 
     def anchor_transform(self, agent_id: int) -> np.ndarray | None:
-        """T_global_odom of an anchored agent (its odometry frame in the global frame)."""
-        t = self._anchors.get(agent_id)
-        return None if t is None else t.copy()
+        """T_global_odom of an anchored agent (its odometry frame in the global frame), as the optimised
+        pose of its first keyframe says: T_global_cam0 * T_odom_cam0^-1. None while not anchored."""
+        if agent_id not in self._anchors:
+            return None
+        first = next((r for r in self.keyframes.agent_records(agent_id) if r.in_graph), None)
+        if first is None:
+            return self._anchors[agent_id].copy()
+        t = self.graph.estimate().atPose3(pose_key(agent_id, first.seq)).matrix()
+        return t @ np.linalg.inv(first.pose_odom_cam)
 
     @property
     def loops_accepted(self) -> dict[str, int]:
@@ -343,5 +412,19 @@ class CloudBackend:
 
     def memory_bytes(self) -> int:
         """Bytes held: keyframe records, BoW index, pose graph, grids."""
-        return int(self.keyframes.nbytes() + self.bow_db.nbytes() + self.graph.nbytes()
-                   + sum(g.nbytes() for g in self._grids.values()))
+        return int(
+            self.keyframes.nbytes()
+            + self.bow_db.nbytes()
+            + self.graph.nbytes()
+            + sum(g.nbytes() for g in self._grids.values())
+            + 128 * len(self._cast_pose)
+        )
+
+    def agent_map(self, agent_id: int) -> FusedMap:
+        """One agent's grid as probabilities over its observed box (same form as `fused_grid`)."""
+        grid = self._grid(agent_id)
+        box = grid.observed_bounds()
+        res = self.config.resolution_m
+        if box is None:
+            return FusedMap(np.zeros((0, 0)), (0.0, 0.0), res)
+        return FusedMap(grid.probability_grid(self.config.p_unknown, box), (box[0] * res, box[1] * res), res)

@@ -1,12 +1,12 @@
 """Settings of the cloud backend: loop closure, pose graph, occupancy grid and fusion (units in names)."""
 
-from enum import Enum
+from enum import StrEnum
 from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 
-class RobustKernel(str, Enum):
+class RobustKernel(StrEnum):
     """How loop-closure factors are protected against wrong loops."""
 
     NONE = "none"  # plain Gaussian
@@ -23,7 +23,7 @@ class VocabularySource(BaseModel):
     dbow2_path: Path | None = None  # DBoW2 YAML (optionally .gz), e.g. ORB-SLAM's or Kimera's vocabulary
     trained_path: Path | None = None  # a tree written by `slamsim vocab train` (.npz)
     branching: int = Field(10, ge=2, le=64)  # k of the k-majority tree when training
-    depth: int = Field(4, ge=1, le=8)  # L, levels of the tree when training
+    depth: int = Field(5, ge=1, le=8)  # L, levels of the tree when training (up to k^L words)
 
     @model_validator(mode="after")
     def _one_source(self) -> "VocabularySource":
@@ -46,7 +46,7 @@ class BackendConfig(BaseModel):
     max_candidates: int = Field(3, ge=1)  # candidates geometrically verified per query
     lowe_ratio: float = Field(0.8, gt=0.0, le=1.0)  # descriptor ratio test
     max_hamming: int = Field(50, ge=0, le=256)  # reject matches farther than this (bits; ORB-SLAM's TH_LOW)
-    match_level: int = Field(2, ge=0)  # match only under the same vocabulary node of this level; 0 = all
+    match_level: int = Field(3, ge=0)  # match only under the same vocabulary node of this level; 0 = all
     min_inliers: int = Field(30, ge=4)  # PnP RANSAC inliers for an accepted loop
     ransac_iterations: int = Field(100, ge=1)
     ransac_reprojection_px: float = Field(3.0, gt=0.0)
@@ -84,6 +84,8 @@ class BackendConfig(BaseModel):
     l_max: float = 3.5
     delta_m: float = Field(0.05, gt=0.0)  # eq. 7's measurement tolerance delta
     reconstruct_after_loop: bool = True  # loop-triggered re-projection of the grids
+    reconstruct_min_shift_m: float = Field(0.025, ge=0.0)  # rebuild an agent's grid only if a keyframe moved
+    reconstruct_min_rotation_rad: float = Field(0.005, ge=0.0)  # ... this far (or turned this much)
 
     # --- fusion (Algorithm 1) -----------------------------------------------------------------
     p_unknown: float = -1.0  # sentinel of a cell without observation in a probability grid

@@ -53,23 +53,15 @@ class BowDatabase:
     def query(self, bow: BowVector, allowed: np.ndarray | None = None, max_results: int = 0) -> QueryResult:
         """Score every entry sharing a word with `bow`. `allowed` (bool over entries) masks the result;
         `max_results` > 0 keeps the best ones. Entries without a common word are not returned."""
-        id_parts = []
-        w_parts = []
-        q_parts = []
-        lens = []
-        for w, q in zip(bow.words.tolist(), bow.weights.tolist(), strict=True):
-            ids = self._ids.get(w)
-            if ids is None:
-                continue
-            id_parts.append(np.frombuffer(ids, dtype=np.int32))
-            w_parts.append(np.frombuffer(self._weights[w], dtype=np.float64))
-            q_parts.append(q)
-            lens.append(len(ids))
-        if not id_parts:
+        index, weights = self._ids, self._weights
+        present = [(w, q) for w, q in zip(bow.words.tolist(), bow.weights.tolist(), strict=True) if w in index]
+        if not present:
             return QueryResult(np.zeros(0, np.int64), np.zeros(0), 0)
-        ids_all = np.concatenate(id_parts)
-        d = np.concatenate(w_parts)
-        del id_parts, w_parts  # release the buffer views before the arrays can grow again
+        lens = [len(index[w]) for w, _ in present]
+        q_parts = [q for _, q in present]
+        # One C-level copy of all postings of the query's words.
+        ids_all = np.frombuffer(b"".join([index[w] for w, _ in present]), dtype=np.int32)
+        d = np.frombuffer(b"".join([weights[w] for w, _ in present]), dtype=np.float64)
         q = np.repeat(np.asarray(q_parts), lens)
         # DBoW2's term |q - d| - |q| - |d| equals -2 min(q, d) for the positive weights of tf-idf vectors.
         acc = np.bincount(ids_all, weights=np.minimum(q, d), minlength=len(self))

@@ -3,8 +3,8 @@
 OpenCV's ORB picks the strongest corners globally, which on textured patches leaves the rest of the image
 empty and makes PnP poorly conditioned. Here ORB detects 1.5 times the budget, the image is split in a
 `grid_cols` x `grid_rows` grid, every cell keeps its strongest corners up to an equal quota, and the
-remaining budget goes to the strongest leftovers anywhere. A weak image is retried with a lower FAST
-threshold.
+remaining budget goes to the strongest leftovers anywhere. An image yielding less than half the budget is
+retried with a lower FAST threshold.
 """
 
 from __future__ import annotations
@@ -86,13 +86,14 @@ class OrbExtractor:
         cfg = self.config
         # one detectAndCompute (a separate compute() would build the pyramid a second time)
         keypoints, descriptors = self._detector.detectAndCompute(gray, None)
-        if len(keypoints) < cfg.n_features:
+        if len(keypoints) < cfg.n_features // 2:
             keypoints, descriptors = self._weak_detector.detectAndCompute(gray, None)
         if descriptors is None or not keypoints:
             return Features.empty()
-        uv = np.array([kp.pt for kp in keypoints], dtype=np.float32).reshape(-1, 2)
-        response = np.array([kp.response for kp in keypoints], dtype=np.float32)
-        octave = np.array([kp.octave for kp in keypoints], dtype=np.int32)
+        uv = np.asarray(cv2.KeyPoint.convert(keypoints), dtype=np.float32).reshape(-1, 2)
+        attrs = np.array([(kp.response, kp.octave) for kp in keypoints], dtype=np.float64).reshape(-1, 2)
+        response = attrs[:, 0].astype(np.float32)
+        octave = attrs[:, 1].astype(np.int32)
         height, width = gray.shape[:2]
         keep = bucket_select(uv, response, width, height, cfg.grid_cols, cfg.grid_rows, cfg.n_features)
         return Features(uv[keep], np.ascontiguousarray(descriptors[keep], dtype=np.uint8), octave[keep])

@@ -2,13 +2,15 @@
 
 Per frame (`Frontend.track`):
 
-1. Grid-bucketed ORB features; the depth image gives each feature a measured depth (0 = none).
+1. Grid-bucketed ORB features; the depth image gives each feature a measured depth (0 = none, and 0
+   on depth discontinuities, `measurements.DepthSampler`).
 2. Constant-velocity prediction of the pose; the local map's points (last W keyframes, world frame) are
    projected with it and matched to features within `match_radius_px` (guided matching). Too few matches
    fall back to brute-force matching against the whole window.
 3. PnP RANSAC (OpenCV EPnP, seeded RNG) from the predicted pose, then robust motion-only Gauss-Newton
-   over all matches with reprojection and depth residuals (`simulator.slam.pose`), after a second guided
-   search in a small radius around the RANSAC pose has collected the matches.
+   over all matches with reprojection and depth residuals (`simulator.slam.pose`). Optionally
+   (`second_pass_radius_px` > 0) a second guided search around the RANSAC pose re-collects the matches
+   first; on fr1_rpy it changes the APE by < 1 mm for ~4 ms a frame, so it is off by default.
 4. Tracking is lost when fewer than `min_inliers` survive or the pose jumps more than
    `max_frame_translation_m`. Then relocalization is tried (brute force against the window, RANSAC from
    scratch), on this frame and on the next ones; the pose is held meanwhile (`tracked` False). A frame
@@ -19,11 +21,15 @@ Per frame (`Frontend.track`):
 5. Keyframe rule of the paper (`keyframe_selection`): translation > Δd_th, rotation > Δθ_th, or inlier
    ratio < τ_track. The inlier ratio is n_inliers / n_features: the fraction of this frame's features
    explained by the local map, which falls as the view leaves the window's keyframes.
+6. A keyframe takes over the map points its inliers matched (coordinates unchanged) and creates new
+   points from its depth for its other features (`local_map`), so points in view do not drift.
 
 With `distortion` given (real TUM data), keypoints are undistorted right after extraction (depth is read
-at the original pixel, where it is registered), so map points, PnP and the keypoints a keyframe carries
-all follow the pinhole `intrinsics`. Nothing here reads ground truth; the odometry frame is
-`initial_pose` at the first frame.
+at the original pixel, where it is registered), and with `rolling_shutter_readout_s` > 0 they are moved
+to a global shutter at the middle row using the constant-velocity rotation; so map points, PnP and the
+keypoints a keyframe carries all follow the pinhole `intrinsics`. On fr1_rpy_100 (up to 110 deg/s) the
+rolling-shutter step takes the APE from ~0.03 m to ~0.013 m. Rendered data needs neither (defaults).
+Nothing here reads ground truth; the odometry frame is `initial_pose` at the first frame.
 """
 
 from __future__ import annotations
@@ -41,11 +47,10 @@ from simulator.slam.keyframe import Keyframe
 from simulator.slam.keyframe_selection import KeyframeReason, KeyframeRule
 from simulator.slam.local_map import LocalMap, WindowKeyframe
 from simulator.slam.matching import Matches, brute_force_match, guided_match
+from simulator.slam.measurements import DepthSampler, rolling_shutter_correct, undistort
 from simulator.slam.pose import pnp_ransac, refine_pose
 
 log = logging.getLogger(__name__)
-
-SECOND_PASS_RADIUS_PX = 5.0  # guided search radius around the refined pose's projections
 
 
 @dataclass
@@ -132,6 +137,9 @@ class Frontend:
         self._frame_index = 0
         self._ever_started = False
         self._lost_frames = 0  # consecutive frames neither tracked nor relocalized
+        self._depth = DepthSampler(
+            config.min_depth_m, config.max_depth_m, config.depth_patch_radius_px, config.depth_patch_max_inv_residual
+        )
 
     # ------------------------------------------------------------------ public API
     @property
@@ -155,12 +163,14 @@ class Frontend:
         work = TrackingWork()
         feats = self._extractor.extract(to_gray(rgb))
         work.features_extracted = len(feats)
-        z = self._feature_depth(feats, depth_m)  # depth is registered to the (distorted) RGB pixels
-        if self.distortion is not None and len(feats) > 0:
-            undistorted = cv2.undistortPoints(feats.uv.reshape(-1, 1, 2), self._K, self.distortion, P=self._K)
-            feats.uv = np.asarray(undistorted).reshape(-1, 2).astype(np.float32)
+        z = self._depth.sample(feats.uv, depth_m)  # depth is registered to the (distorted) RGB pixels
+        if self.distortion is not None:
+            feats.uv = undistort(feats.uv, self._K, self.distortion)
         if self.rolling_shutter_readout_s > 0 and self._velocity is not None and self._velocity_dt > 0 and len(feats):
-            feats.uv = self._rolling_shutter_correct(feats.uv, self._velocity, self._velocity_dt)
+            feats.uv = rolling_shutter_correct(
+                feats.uv, self._K, self.intrinsics.height, self.rolling_shutter_readout_s, self._velocity,
+                self._velocity_dt,
+            )
         index = self._frame_index
         self._frame_index += 1
 
@@ -234,46 +244,6 @@ class Frontend:
         )
 
     # ------------------------------------------------------------------ internals
-    def _rolling_shutter_correct(self, uv: np.ndarray, velocity: np.ndarray, velocity_dt: float) -> np.ndarray:
-        """Move keypoints to where a global shutter at the middle row would have seen them.
-
-        Row v is read (v / H - 1/2) * readout seconds after the middle row; under the constant-velocity
-        model the camera has turned by omega times that, so the bearing seen at row v is rotated back by
-        it (first order, rotation only: at 1-2 m the translation part is negligible).
-        """
-        rvec, _ = cv2.Rodrigues(velocity[:3, :3])
-        omega = np.asarray(rvec).reshape(3) / velocity_dt  # [rad/s] in the camera frame
-        delta = (uv[:, 1].astype(np.float64) / self.intrinsics.height - 0.5) * self.rolling_shutter_readout_s
-        K = self._K
-        bearing = np.stack([(uv[:, 0] - K[0, 2]) / K[0, 0], (uv[:, 1] - K[1, 2]) / K[1, 1], np.ones(len(uv))], axis=1)
-        w = delta[:, None] * omega[None, :]
-        corrected = bearing + np.cross(w, bearing)  # R(delta * omega) @ b, first order
-        z = corrected[:, 2]
-        u = K[0, 0] * corrected[:, 0] / z + K[0, 2]
-        v = K[1, 1] * corrected[:, 1] / z + K[1, 2]
-        return np.stack([u, v], axis=1).astype(np.float32)
-
-    def _feature_depth(self, feats: Features, depth_m: np.ndarray) -> np.ndarray:
-        if len(feats) == 0:
-            return np.zeros(0)
-        h, w = depth_m.shape[:2]
-        u = np.clip(np.rint(feats.uv[:, 0]).astype(np.int64), 0, w - 1)
-        v = np.clip(np.rint(feats.uv[:, 1]).astype(np.int64), 0, h - 1)
-        z = depth_m[v, u].astype(np.float64)
-        ok = np.isfinite(z) & (z >= self.config.min_depth_m) & (z <= self.config.max_depth_m)
-        r = self.config.depth_patch_radius_px
-        if r > 0:
-            # reject depth discontinuities: a corner on an occluding edge gets a mixed, unreliable depth
-            offs = np.arange(-r, r + 1)
-            pv = np.clip(v[:, None, None] + offs[None, :, None], 0, h - 1)
-            pu = np.clip(u[:, None, None] + offs[None, None, :], 0, w - 1)
-            patch = depth_m[pv, pu].reshape(len(z), -1).astype(np.float64)
-            valid = patch > 0
-            lo = np.where(valid, patch, np.inf).min(axis=1)
-            hi = np.where(valid, patch, -np.inf).max(axis=1)
-            ok &= (hi - lo) <= self.config.depth_patch_max_rel * z
-        return np.where(ok, z, 0.0)
-
     def _project_window(self, T_cw: np.ndarray, points_w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         Xc = points_w @ T_cw[:3, :3].T + T_cw[:3, 3]
         front = Xc[:, 2] > self.config.min_depth_m
@@ -338,13 +308,14 @@ class Frontend:
         self, feats: Features, z: np.ndarray, matches: Matches, guess_T_cw: np.ndarray | None, iterations: int,
         used_bf: bool, work: TrackingWork,
     ) -> _Estimate | None:
-        """RANSAC on `matches`, a second guided search at the RANSAC pose, robust refinement, checks."""
+        """RANSAC on `matches`, optionally a second guided search at the RANSAC pose, robust refinement."""
         cfg = self.config
         found = self._ransac(feats, matches, guess_T_cw, iterations, work)
         if found is None:
             return None
         T_cw, mask = found
-        again = self._guided(T_cw, feats, SECOND_PASS_RADIUS_PX, work)
+        radius = cfg.second_pass_radius_px
+        again = self._guided(T_cw, feats, radius, work) if radius > 0 else Matches.empty()
         if len(again) >= max(cfg.min_inliers, int(mask.sum())):
             T_ref, mask_ref = self._refine(feats, z, again, T_cw, np.ones(len(again), bool), work)
             if mask_ref.sum() >= mask.sum():

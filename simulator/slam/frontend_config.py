@@ -33,13 +33,13 @@ class FrontendConfig(BaseModel):
     orb_levels: int = Field(8, ge=1, le=16)  # pyramid levels
     orb_scale_factor: float = Field(1.2, gt=1.0, le=2.0)  # pyramid scale step
     orb_fast_threshold: int = Field(20, ge=1, le=255)  # FAST threshold [grey levels]
-    orb_min_fast_threshold: int = Field(7, ge=1, le=255)  # retried in cells that found too few corners
+    orb_min_fast_threshold: int = Field(7, ge=1, le=255)  # retry threshold when < n_features / 2 are found
     grid_cols: int = Field(8, ge=1, le=64)  # bucketing grid so features spread over the image
     grid_rows: int = Field(6, ge=1, le=64)
     min_depth_m: float = Field(0.1, gt=0.0)  # valid depth range for map points
     max_depth_m: float = Field(8.0, gt=0.0)
     depth_patch_radius_px: int = Field(2, ge=0, le=10)  # depth must be consistent in this neighbourhood
-    depth_patch_max_rel: float = Field(0.03, gt=0.0)  # max (max - min) depth in the patch, relative to z
+    depth_patch_max_inv_residual: float = Field(0.01, gt=0.0)  # max deviation of 1/z from a plane [1/m]
 
     # --- sliding-window local map and keyframe selection (eq. 1-3) ---
     window_keyframes: int = Field(5, ge=1, le=200)  # W: keyframes whose map points form the local map
@@ -53,6 +53,7 @@ class FrontendConfig(BaseModel):
     match_ratio: float = Field(0.9, gt=0.0, le=1.0)  # best / second-best distance (guided search)
     bf_ratio: float = Field(0.8, gt=0.0, le=1.0)  # Lowe ratio for brute-force matching
     min_guided_matches: int = Field(60, ge=4)  # below this, fall back to brute-force matching
+    second_pass_radius_px: float = Field(0.0, ge=0.0)  # re-search around the RANSAC pose (0 = off)
 
     # --- pose estimation ---
     ransac_iterations: int = Field(100, ge=1)  # PnP RANSAC iteration cap (tracking)

@@ -6,9 +6,11 @@ the merged value is the equal-weight mean over V_i (w = 1 / |V_i|), or `p_unknow
 """
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
+from simulator.slam.map_io import OccupancyMap, map_from_probability
 from simulator.slam.occupancy import OccupancyGrid
 
 
@@ -77,8 +79,14 @@ def transform_grid_2d(
     h, w = prob.shape
     c, s = np.cos(theta_rad), np.sin(theta_rad)
     ox, oy = origin_xy
-    corners = np.array([[ox, oy], [ox + w * resolution_m, oy], [ox, oy + h * resolution_m],
-                        [ox + w * resolution_m, oy + h * resolution_m]])
+    corners = np.array(
+        [
+            [ox, oy],
+            [ox + w * resolution_m, oy],
+            [ox, oy + h * resolution_m],
+            [ox + w * resolution_m, oy + h * resolution_m],
+        ]
+    )
     rot = np.array([[c, -s], [s, c]])
     g_corners = corners @ rot.T + np.asarray(t_xy)
     gx0 = np.floor(g_corners[:, 0].min() / resolution_m).astype(int)
@@ -96,3 +104,15 @@ def transform_grid_2d(
     out = np.full(ix.shape, p_unknown, dtype=np.float64)
     out[inside] = prob[row[inside], col[inside]]
     return out, (gx0 * resolution_m, gy0 * resolution_m)
+
+
+@dataclass
+class FusedMap:
+    """A probability grid in the global frame (fused or one agent's), ready for `map_io.write_map`."""
+
+    prob: np.ndarray  # rows = y (row 0 lowest), p_unknown where no agent observed
+    origin_xy: tuple[float, float]  # lower-left corner in the global frame
+    resolution_m: float
+
+    def to_map(self, p_unknown: float = -1.0) -> OccupancyMap:
+        return map_from_probability(self.prob, self.resolution_m, self.origin_xy, p_unknown)

@@ -7,7 +7,7 @@ a loop. RGB and the full depth image are kept only if asked (`store_images`).
 """
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -38,8 +38,16 @@ class KeyframeRecord:
     in_graph: bool = False
 
     def nbytes(self) -> int:
-        arrays = [self.pose_odom_cam, self.keypoints_uv, self.descriptors, self.points_cam, self.scan_cam,
-                  self.desc_nodes, self.bow.words, self.bow.weights]
+        arrays = [
+            self.pose_odom_cam,
+            self.keypoints_uv,
+            self.descriptors,
+            self.points_cam,
+            self.scan_cam,
+            self.desc_nodes,
+            self.bow.words,
+            self.bow.weights,
+        ]
         if self.rgb is not None:
             arrays.append(self.rgb)
         if self.depth_m is not None:
@@ -62,14 +70,17 @@ def keypoint_points(kf: Keyframe, min_depth_m: float, max_depth_m: float) -> np.
     return out
 
 
-@dataclass
 class KeyframeDatabase:
-    records: list[KeyframeRecord] = field(default_factory=list)
-    _by_key: dict[tuple[int, int], int] = field(default_factory=dict)
-    _agent: list[int] = field(default_factory=list)
-    _seq: list[int] = field(default_factory=list)
-    _time: list[float] = field(default_factory=list)
-    _in_graph: list[bool] = field(default_factory=list)
+    """Records in insertion order, indexed by (agent, seq), with column arrays for vectorised filtering."""
+
+    def __init__(self) -> None:
+        self.records: list[KeyframeRecord] = []
+        self._by_key: dict[tuple[int, int], int] = {}
+        self._by_agent: dict[int, list[KeyframeRecord]] = {}
+        self._agent = np.zeros(64, dtype=np.int64)
+        self._seq = np.zeros(64, dtype=np.int64)
+        self._time = np.zeros(64, dtype=np.float64)
+        self._in_graph = np.zeros(64, dtype=bool)
 
     def __len__(self) -> int:
         return len(self.records)
@@ -85,14 +96,17 @@ class KeyframeDatabase:
         key = (record.agent_id, record.seq)
         if key in self._by_key:
             return False
-        if record.entry != len(self.records):
-            raise ValueError(f"record entry {record.entry} != next index {len(self.records)}")
-        self._by_key[key] = record.entry
+        n = len(self.records)
+        if record.entry != n:
+            raise ValueError(f"record entry {record.entry} != next index {n}")
+        if n == len(self._agent):
+            self._agent, self._seq, self._time, self._in_graph = (
+                np.concatenate([a, np.zeros_like(a)]) for a in (self._agent, self._seq, self._time, self._in_graph)
+            )
+        self._by_key[key] = n
         self.records.append(record)
-        self._agent.append(record.agent_id)
-        self._seq.append(record.seq)
-        self._time.append(record.timestamp_s)
-        self._in_graph.append(False)
+        self._by_agent.setdefault(record.agent_id, []).append(record)
+        self._agent[n], self._seq[n], self._time[n] = record.agent_id, record.seq, record.timestamp_s
         return True
 
     def mark_in_graph(self, record: KeyframeRecord) -> None:
@@ -101,14 +115,16 @@ class KeyframeDatabase:
 
     def columns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(agent, seq, timestamp, in_graph) arrays over entries, for vectorised candidate filtering."""
-        return (np.asarray(self._agent), np.asarray(self._seq), np.asarray(self._time),
-                np.asarray(self._in_graph, dtype=bool))
+        n = len(self.records)
+        return self._agent[:n], self._seq[:n], self._time[:n], self._in_graph[:n].copy()
 
     def agent_records(self, agent_id: int) -> list[KeyframeRecord]:
-        return [r for r in self.records if r.agent_id == agent_id]
+        """The agent's records in insertion order."""
+        return self._by_agent.get(agent_id, [])
 
     def agents(self) -> list[int]:
-        return sorted(set(self._agent))
+        return sorted(self._by_agent)
 
     def nbytes(self) -> int:
-        return sum(r.nbytes() for r in self.records) + 64 * len(self.records)
+        columns = self._agent.nbytes + self._seq.nbytes + self._time.nbytes + self._in_graph.nbytes
+        return sum(r.nbytes() for r in self.records) + 64 * len(self.records) + columns

@@ -63,7 +63,9 @@ class LoopQuery:
     work: LoopQueryWork = field(default_factory=LoopQueryWork)
 
 
-def ransac_iterations(inlier_ratio: float, confidence: float, max_iterations: int, sample: int = PNP_SAMPLE_SIZE) -> int:
+def ransac_iterations(
+    inlier_ratio: float, confidence: float, max_iterations: int, sample: int = PNP_SAMPLE_SIZE
+) -> int:
     """Iterations adaptive RANSAC needs (OpenCV's RANSACUpdateNumIters), capped at the maximum."""
     w = min(max(inlier_ratio, 0.0), 1.0)
     if w >= 1.0:
@@ -96,7 +98,11 @@ def match_descriptors(query: np.ndarray, train: np.ndarray, ratio: float, max_ha
 
 
 def match_by_nodes(
-    query: np.ndarray, query_nodes: np.ndarray, train: np.ndarray, train_nodes: np.ndarray, ratio: float,
+    query: np.ndarray,
+    query_nodes: np.ndarray,
+    train: np.ndarray,
+    train_nodes: np.ndarray,
+    ratio: float,
     max_hamming: int,
 ) -> tuple[np.ndarray, int]:
     """BoW-guided matching (ORB-SLAM's SearchByBoW): compare only descriptors under the same vocabulary
@@ -134,13 +140,16 @@ def match_by_nodes(
     return np.stack([q_ok[sel], t_ok[sel]], axis=1).astype(np.int64), total
 
 
-def verify(query: KeyframeRecord, cand: KeyframeRecord, cfg: BackendConfig, score: float, work: LoopQueryWork) -> LoopResult:
+def verify(
+    query: KeyframeRecord, cand: KeyframeRecord, cfg: BackendConfig, score: float, work: LoopQueryWork
+) -> LoopResult:
     """Geometric verification of one candidate."""
     res = LoopResult((query.agent_id, query.seq), (cand.agent_id, cand.seq), score, False, "")
     work.candidates_verified += 1
     if cfg.match_level > 0:
-        pairs, compared = match_by_nodes(query.descriptors, query.desc_nodes, cand.descriptors, cand.desc_nodes,
-                                         cfg.lowe_ratio, cfg.max_hamming)
+        pairs, compared = match_by_nodes(
+            query.descriptors, query.desc_nodes, cand.descriptors, cand.desc_nodes, cfg.lowe_ratio, cfg.max_hamming
+        )
     else:
         pairs = match_descriptors(query.descriptors, cand.descriptors, cfg.lowe_ratio, cfg.max_hamming)
         compared = len(query.descriptors) * len(cand.descriptors)
@@ -156,8 +165,12 @@ def verify(query: KeyframeRecord, cand: KeyframeRecord, cfg: BackendConfig, scor
     uv = query.keypoints_uv[pairs[:, 0]].astype(np.float64)
     cv2.setRNGSeed(cfg.seed)
     ok_pnp, rvec, tvec, inliers = cv2.solvePnPRansac(
-        pts3.astype(np.float64), uv, query.intrinsics.matrix, None,
-        iterationsCount=cfg.ransac_iterations, reprojectionError=cfg.ransac_reprojection_px,
+        pts3.astype(np.float64),
+        uv,
+        query.intrinsics.matrix,
+        None,
+        iterationsCount=cfg.ransac_iterations,
+        reprojectionError=cfg.ransac_reprojection_px,
         confidence=cfg.ransac_confidence,
     )
     n_in = 0 if inliers is None else len(inliers)
@@ -167,8 +180,7 @@ def verify(query: KeyframeRecord, cand: KeyframeRecord, cfg: BackendConfig, scor
         res.reason = f"{n_in} PnP inliers < {cfg.min_inliers}"
         return res
     idx = inliers.ravel()
-    rvec, tvec = cv2.solvePnPRefineLM(pts3[idx].astype(np.float64), uv[idx], query.intrinsics.matrix, None,
-                                      rvec, tvec)
+    rvec, tvec = cv2.solvePnPRefineLM(pts3[idx].astype(np.float64), uv[idx], query.intrinsics.matrix, None, rvec, tvec)
     rot, _ = cv2.Rodrigues(rvec)
     t_query_cand = np.eye(4)
     t_query_cand[:3, :3] = rot
@@ -217,6 +229,7 @@ class LoopDetector:
             out.results.append(res)
             if res.accepted:
                 done_agents.add(cand.agent_id)
-                logger.debug("loop %s -> %s accepted: score %.3f, %d inliers", res.query, res.candidate,
-                             score, res.inliers)
+                logger.debug(
+                    "loop %s -> %s accepted: score %.3f, %d inliers", res.query, res.candidate, score, res.inliers
+                )
         return out

@@ -152,8 +152,12 @@ def write_map(stem: str | Path, grid: OccupancyMap, png: bool = True) -> tuple[P
 
 
 def map_from_probability(
-    prob: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], p_unknown: float = -1.0,
-    occupied_thresh: float = 0.65, free_thresh: float = 0.196,
+    prob: np.ndarray,
+    resolution_m: float,
+    origin_xy: tuple[float, float],
+    p_unknown: float = -1.0,
+    occupied_thresh: float = 0.65,
+    free_thresh: float = 0.196,
 ) -> OccupancyMap:
     """A fused or per-agent probability grid (row 0 = lowest y) as a trinary map."""
     info = MapInfo(resolution_m, (float(origin_xy[0]), float(origin_xy[1]), 0.0), occupied_thresh, free_thresh)

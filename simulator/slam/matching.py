@@ -44,7 +44,7 @@ def radius_pairs(query_uv: np.ndarray, points_uv: np.ndarray, radius: float) -> 
     if len(query_uv) == 0 or len(points_uv) == 0:
         z = np.zeros(0, np.int64)
         return z, z.copy()
-    lo = np.minimum(query_uv.min(axis=0), points_uv.min(axis=0)) - radius
+    lo = np.minimum(query_uv.min(axis=0), points_uv.min(axis=0)) - 1.5 * radius  # every cell index >= 1
     pc = np.floor((points_uv - lo) / radius).astype(np.int64)
     qc = np.floor((query_uv - lo) / radius).astype(np.int64)
     ncols = int(max(pc[:, 0].max(), qc[:, 0].max())) + 3
@@ -53,25 +53,19 @@ def radius_pairs(query_uv: np.ndarray, points_uv: np.ndarray, radius: float) -> 
     order = np.argsort(pcell, kind="stable")
     cell_start = np.zeros(ncols * nrows + 1, np.int64)
     np.cumsum(np.bincount(pcell, minlength=ncols * nrows), out=cell_start[1:])
-    q_idx_parts, p_idx_parts = [], []
+    # the 3x3 block of cells around every query at once (the grid has a one-cell margin on every side)
     base = qc[:, 1] * ncols + qc[:, 0]
-    for dy in (-1, 0, 1):
-        for dx in (-1, 0, 1):
-            qcell = base + (dy * ncols + dx)  # in range: the grid has a one-cell margin on every side
-            start = cell_start[qcell]
-            count = cell_start[qcell + 1] - start
-            total = int(count.sum())
-            if total == 0:
-                continue
-            qi = np.repeat(np.arange(len(query_uv)), count)
-            offsets = np.arange(total) - np.repeat(np.cumsum(count) - count, count)
-            q_idx_parts.append(qi)
-            p_idx_parts.append(order[np.repeat(start, count) + offsets])
-    if not q_idx_parts:
+    offsets = np.array([dy * ncols + dx for dy in (-1, 0, 1) for dx in (-1, 0, 1)], np.int64)
+    cells = (base[:, None] + offsets[None, :]).reshape(-1)
+    start = cell_start[cells]
+    count = cell_start[cells + 1] - start
+    total = int(count.sum())
+    if total == 0:
         z = np.zeros(0, np.int64)
         return z, z.copy()
-    qi = np.concatenate(q_idx_parts)
-    pj = np.concatenate(p_idx_parts)
+    qi = np.repeat(np.repeat(np.arange(len(query_uv)), len(offsets)), count)
+    within = np.arange(total) - np.repeat(np.cumsum(count) - count, count)
+    pj = order[np.repeat(start, count) + within]
     d2 = np.sum((query_uv[qi] - points_uv[pj]) ** 2, axis=1)
     keep = d2 < radius * radius
     return qi[keep], pj[keep]
@@ -96,7 +90,10 @@ def guided_match(
     if len(qi) == 0:
         return Matches.empty()
     mp = map_idx[qi]
-    dist = hamming(map_desc[mp], feat_desc[fj])
+    # gather descriptors as 4 x uint64 (8x fewer elements to index than 32 x uint8)
+    map64 = np.ascontiguousarray(map_desc).view(np.uint64)
+    feat64 = np.ascontiguousarray(feat_desc).view(np.uint64)
+    dist = np.bitwise_count(map64[mp] ^ feat64[fj]).sum(axis=1, dtype=np.int32)
     # one sort by (query, distance, feature): a unique int64 key is faster than lexsort
     key = (qi * 512 + dist) * (len(feat_uv) + 1) + fj
     order = np.argsort(key)

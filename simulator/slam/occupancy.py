@@ -8,9 +8,10 @@ One keyframe is one observation z_t. For each ray from the sensor (its x-y posit
 in the height band, at horizontal range r, every cell the segment [0, r + delta] passes through is
 classified by eq. 7 on its centre distance d_i: occupied if |r - d_i| < delta, free if d_i < r - delta,
 otherwise not updated (l_prior - L_0 = 0). Rays whose endpoints fall in one cell are cast once (to the
-first of them), which is what keeps a VGA depth image within a few milliseconds. The cell holding the endpoint is always occupied (already true
-under eq. 7 whenever delta >= res / sqrt(2)). A cell updated by several rays of one keyframe is updated
-once, occupied winning over free; then eq. 6 adds L_inv - L_0 and the result is clamped.
+first of them), which keeps a VGA depth image within a few milliseconds. The cell holding the endpoint
+is always occupied (already true under eq. 7 whenever delta >= res / sqrt(2)). A cell updated by several
+rays of one keyframe is updated once, occupied winning over free; then eq. 6 adds L_inv - L_0 and the
+result is clamped. The segment's cells are found exactly at its grid-line crossings (no sampling).
 """
 
 import logging
@@ -50,8 +51,8 @@ def traversed_cells(
     sensor_xy: np.ndarray, directions: np.ndarray, lengths: np.ndarray, resolution_m: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """Cells (M, 2) int64 (ix, iy) crossed by the segments sensor + t * dir, t in [0, length], and the
-    index (M,) of the ray each belongs to. Exact: every cell entered is found at a grid-line crossing
-    (both cells beside the crossing), plus the start cell; a cell may appear more than once."""
+    index (M,) of the ray each belongs to. Exact: the start cell, plus the cell entered at every grid-line
+    crossing (a crossing through a cell corner counts on both axes); a cell may appear more than once."""
     res = resolution_m
     cells_out = []
     rays_out = []
@@ -66,7 +67,7 @@ def traversed_cells(
         e = s + d * lengths
         lo = np.ceil(np.minimum(s, e) / res).astype(np.int64)
         hi = np.floor(np.maximum(s, e) / res).astype(np.int64)
-        moving = np.abs(d) > 1e-12
+        moving = d != 0.0
         count = np.where(moving, np.maximum(hi - lo + 1, 0), 0)
         total = int(count.sum())
         if total == 0:
@@ -75,13 +76,13 @@ def traversed_cells(
         offsets = np.cumsum(count) - count
         k = lo[ray] + (np.arange(total) - offsets[ray])
         t = (k * res - s) / d[ray]
-        o = np.floor((sensor_xy[other] + directions[ray, other] * t) / res).astype(np.int64)
-        for kk in (k - 1, k):
-            cell = np.empty((total, 2), dtype=np.int64)
-            cell[:, axis] = kk
-            cell[:, other] = o
-            cells_out.append(cell)
-            rays_out.append(ray)
+        # the other coordinate just past the crossing, so a crossing through a corner enters the diagonal cell
+        o = np.floor((sensor_xy[other] + directions[ray, other] * (t + 1e-9)) / res).astype(np.int64)
+        cell = np.empty((total, 2), dtype=np.int64)
+        cell[:, axis] = k - (d[ray] < 0)  # the cell the segment enters at this crossing
+        cell[:, other] = o
+        cells_out.append(cell)
+        rays_out.append(ray)
     return np.concatenate(cells_out), np.concatenate(rays_out)
 
 
@@ -151,8 +152,10 @@ class OccupancyGrid:
         rr = r[ray]
         occ = np.abs(rr - d) < m.delta_m
         free = d < rr - m.delta_m
-        lo_xy = cells.min(axis=0)  # the endpoint cells are among the crossed cells
-        hi_xy = cells.max(axis=0) + 1
+        # Every crossed cell lies in the box of the segments' ends (one cell of margin against rounding).
+        far = sensor_xy + directions * (r + m.delta_m)[:, None]
+        lo_xy = np.floor(np.minimum(far.min(axis=0), sensor_xy) / res).astype(np.int64) - 1
+        hi_xy = np.floor(np.maximum(far.max(axis=0), sensor_xy) / res).astype(np.int64) + 2
         self._ensure(int(lo_xy[0]), int(lo_xy[1]), int(hi_xy[0]), int(hi_xy[1]))
         ox, oy = (int(v) for v in self.origin_cell)
         # Scratch over the touched box: 1 = free, 2 = occupied (written last, so it wins).
@@ -171,7 +174,7 @@ class OccupancyGrid:
         view[occ_mask] = np.clip(view[occ_mask] + np.float32(m.l_occ - m.l_prior), m.l_min, m.l_max)
         view[free_mask] = np.clip(view[free_mask] + np.float32(m.l_free - m.l_prior), m.l_min, m.l_max)
         seen |= occ_mask | free_mask
-        return int(occ_mask.sum() + free_mask.sum())
+        return int(np.count_nonzero(occ_mask) + np.count_nonzero(free_mask))
 
     def integrate_points(
         self, points_world: np.ndarray, sensor_world: np.ndarray, z_min_m: float, z_max_m: float, max_range_m: float
@@ -225,7 +228,13 @@ class OccupancyGrid:
 
 
 def depth_points_cam(
-    depth_m: np.ndarray, fx: float, fy: float, cx: float, cy: float, stride: int, min_depth_m: float,
+    depth_m: np.ndarray,
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    stride: int,
+    min_depth_m: float,
     max_depth_m: float,
 ) -> np.ndarray:
     """Every `stride`-th row and column of a depth image with a reading in [min, max] -> points (N, 3)

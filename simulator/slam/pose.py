@@ -139,9 +139,8 @@ def refine_pose(
         P, s, q, hd, dm = points_w[use], inv_sigma[use], uv[use], has_depth[use], d_meas[use]
         thr = np.where(hd, huber_stereo, huber_mono)
         n = len(P)
-        Ju = np.empty((n, 6))
-        Jv = np.empty((n, 6))
-        Jd = np.zeros((n, 6))
+        J = np.zeros((3, n, 6))  # rows d(u, v, d)/d(twist [omega, v]) = [Xc x dX, dX], dX = d(u, v, d)/d(Xc)
+        R = np.empty((3, n))  # raw residuals [px]
         for _ in range(iterations):
             total_its += 1
             Xc = P @ T[:3, :3].T + T[:3, 3]
@@ -149,21 +148,21 @@ def refine_pose(
             valid = z > 1e-3
             zi = 1.0 / np.where(valid, z, 1.0)
             zi2 = zi * zi
-            eu = (fx * x * zi + cx - q[:, 0]) * s
-            ev = (fy * y * zi + cy - q[:, 1]) * s
-            ed = np.where(hd, (bf * zi - dm) * s, 0.0)
-            err = np.sqrt(eu * eu + ev * ev + ed * ed)
+            R[0] = fx * x * zi + cx - q[:, 0]
+            R[1] = fy * y * zi + cy - q[:, 1]
+            R[2] = np.where(hd, bf * zi - dm, 0.0)
+            err = np.sqrt(np.einsum("kn,kn->n", R, R)) * s  # whitened residual norm
             w = np.where(err <= thr, 1.0, thr / np.maximum(err, 1e-12)) * valid
-            # rows d(u, v, d)/d(twist [omega, v]) = [Xc x dX, dX] with dX = d(u, v, d)/d(Xc)
             a, c = fx * zi, -fx * x * zi2
             b, e = fy * zi, -fy * y * zi2
             g = -bf * zi2 * hd
-            Ju[:, 0], Ju[:, 1], Ju[:, 2], Ju[:, 3], Ju[:, 4], Ju[:, 5] = y * c, z * a - x * c, -y * a, a, 0.0, c
-            Jv[:, 0], Jv[:, 1], Jv[:, 2], Jv[:, 3], Jv[:, 4], Jv[:, 5] = y * e - z * b, -x * e, x * b, 0.0, b, e
-            Jd[:, 0], Jd[:, 1], Jd[:, 5] = y * g, -x * g, g
-            ws = w * s * s
-            H = (Ju.T * ws) @ Ju + (Jv.T * ws) @ Jv + (Jd.T * ws) @ Jd
-            grad = (Ju.T * ws) @ (eu / s) + (Jv.T * ws) @ (ev / s) + (Jd.T * ws) @ (ed / s)
+            J[0, :, 0], J[0, :, 1], J[0, :, 2], J[0, :, 3], J[0, :, 5] = y * c, z * a - x * c, -y * a, a, c
+            J[1, :, 0], J[1, :, 1], J[1, :, 2], J[1, :, 4], J[1, :, 5] = y * e - z * b, -x * e, x * b, b, e
+            J[2, :, 0], J[2, :, 1], J[2, :, 5] = y * g, -x * g, g
+            Jf = J.reshape(3 * n, 6)
+            JtW = Jf.T * np.tile(w * s * s, 3)
+            H = JtW @ Jf
+            grad = JtW @ R.reshape(-1)
             try:
                 dx = -np.linalg.solve(H + 1e-9 * np.eye(6), grad)
             except np.linalg.LinAlgError:
@@ -180,5 +179,9 @@ def refine_pose(
         ev = (fy * Xc[:, 1] * zi + cy - uv[:, 1]) * inv_sigma
         ed = np.where(has_depth, (bf * zi - d_meas) * inv_sigma, 0.0)
         chi2 = eu * eu + ev * ev + ed * ed
-        use = valid & (chi2 < np.where(has_depth, CHI2_STEREO, CHI2_MONO))
+        new_use = valid & (chi2 < np.where(has_depth, CHI2_STEREO, CHI2_MONO))
+        converged = np.array_equal(new_use, use)
+        use = new_use
+        if converged:
+            break  # the inlier set is stable: further rounds would repeat the same solve
     return RefineResult(T, use, total_its)

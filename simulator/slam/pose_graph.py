@@ -70,8 +70,12 @@ class BatchStats:
 
 class PoseGraph:
     def __init__(
-        self, kernel: RobustKernel = RobustKernel.CAUCHY, kernel_width: float = 3.0,
-        relinearize_threshold: float = 0.1, batch_max_iterations: int = 100, batch_relative_tol: float = 1e-5,
+        self,
+        kernel: RobustKernel = RobustKernel.CAUCHY,
+        kernel_width: float = 3.0,
+        relinearize_threshold: float = 0.1,
+        batch_max_iterations: int = 100,
+        batch_relative_tol: float = 1e-5,
         gnc_inlier_threshold: float = 3.0,
     ) -> None:
         self.kernel = kernel
@@ -134,6 +138,7 @@ class PoseGraph:
         base = gtsam.noiseModel.Diagonal.Sigmas(sig)
         if not (spec.robust and robust_allowed) or self.kernel == RobustKernel.NONE:
             return base
+        m: gtsam.noiseModel.mEstimator.Base
         if self.kernel == RobustKernel.HUBER:
             m = gtsam.noiseModel.mEstimator.Huber.Create(self.kernel_width)
         else:  # CAUCHY, and GNC's incremental stand-in
@@ -164,8 +169,9 @@ class PoseGraph:
         self._pending_values = gtsam.Values()
         self._removed = []
         self._estimate = None
-        return UpdateStats(len(live), n_values, int(result.getVariablesReeliminated()),
-                           int(result.getVariablesRelinearized()))
+        return UpdateStats(
+            len(live), n_values, int(result.getVariablesReeliminated()), int(result.getVariablesRelinearized())
+        )
 
     def estimate(self) -> gtsam.Values:
         if self._pending_specs or self._pending_values.size():
@@ -179,7 +185,8 @@ class PoseGraph:
         if self._estimate is None:
             self._estimate = self._isam.calculateEstimate()
         out = gtsam.Values(self._estimate)
-        for key in self._pending_values.keys():
+        pending_keys = self._pending_values.keys()
+        for key in pending_keys:
             if not out.exists(key):
                 out.insert(key, self._pending_values.atPose3(key))
         return out
@@ -246,7 +253,8 @@ class PoseGraph:
         out = gtsam.Values()
         t = to_pose3(transform)
         moved = set(keys)
-        for key in est.keys():
+        all_keys = est.keys()
+        for key in all_keys:
             p = est.atPose3(key)
             out.insert(key, t.compose(p) if key in moved else p)
         return out

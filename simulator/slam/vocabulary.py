@@ -54,12 +54,20 @@ class Vocabulary:
     """A vocabulary tree. Node 0 is the root; `parents[i]` is node i's parent; leaves are words."""
 
     def __init__(
-        self, descriptors: np.ndarray, parents: np.ndarray, node_weights: np.ndarray, word_nodes: np.ndarray,
-        k: int, depth: int, source: str = "",
+        self,
+        descriptors: np.ndarray,
+        parents: np.ndarray,
+        node_weights: np.ndarray,
+        word_nodes: np.ndarray,
+        k: int,
+        depth: int,
+        source: str = "",
     ) -> None:
         n = len(parents)
         if descriptors.shape != (n, DESCRIPTOR_BYTES) or descriptors.dtype != np.uint8:
-            raise DataError(f"vocabulary descriptors must be ({n}, 32) uint8, got {descriptors.shape} {descriptors.dtype}")
+            raise DataError(
+                f"vocabulary descriptors must be ({n}, 32) uint8, got {descriptors.shape} {descriptors.dtype}"
+            )
         self.descriptors = np.ascontiguousarray(descriptors)
         self.parents = np.asarray(parents, dtype=np.int32)
         self.node_weights = np.asarray(node_weights, dtype=np.float64)
@@ -95,7 +103,7 @@ class Vocabulary:
         node (root = 0) groups descriptors for BoW-guided matching, as DBoW2's FeatureVector (levelsup)."""
         desc = np.ascontiguousarray(descriptors, dtype=np.uint8).reshape(-1, DESCRIPTOR_BYTES)
         node = np.zeros(len(desc), dtype=np.int32)
-        at_level = node
+        at_level: np.ndarray | None = node if level <= 0 else None
         rows = np.arange(len(desc))
         for step in range(self._levels):
             ch = self.children[node]  # (N, width)
@@ -108,9 +116,7 @@ class Vocabulary:
             node = np.where(valid[:, 0], best, node)
             if step + 1 == level:
                 at_level = node
-        if level <= 0:
-            at_level = np.zeros(len(desc), dtype=np.int32)
-        elif level > self._levels:
+        if at_level is None:  # the tree is shallower than `level`: the leaves group the descriptors
             at_level = node
         words = self.node_word[node]
         if np.any(words < 0):
@@ -154,8 +160,13 @@ class Vocabulary:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.name + ".tmp.npz")
         np.savez_compressed(
-            tmp, descriptors=self.descriptors, parents=self.parents, node_weights=self.node_weights,
-            word_nodes=self.word_nodes, k=self.k, depth=self.depth,
+            tmp,
+            descriptors=self.descriptors,
+            parents=self.parents,
+            node_weights=self.node_weights,
+            word_nodes=self.word_nodes,
+            k=self.k,
+            depth=self.depth,
         )
         tmp.replace(path)
         return path
@@ -165,8 +176,15 @@ class Vocabulary:
         path = Path(path)
         try:
             with np.load(path) as z:
-                return cls(z["descriptors"], z["parents"], z["node_weights"], z["word_nodes"], int(z["k"]),
-                           int(z["depth"]), source=str(path))
+                return cls(
+                    z["descriptors"],
+                    z["parents"],
+                    z["node_weights"],
+                    z["word_nodes"],
+                    int(z["k"]),
+                    int(z["depth"]),
+                    source=str(path),
+                )
         except (OSError, KeyError, ValueError) as exc:
             raise DataError(f"{path}: not a slamsim vocabulary: {exc}") from exc
 
@@ -186,8 +204,9 @@ def load_dbow2(path: str | Path) -> Vocabulary:
         k, depth = int(voc.getNode("k").real()), int(voc.getNode("L").real())
         scoring, weighting = int(voc.getNode("scoringType").real()), int(voc.getNode("weightingType").real())
         if scoring != 0 or weighting != 0:
-            logger.warning("%s: scoringType %d / weightingType %d; slamsim scores with L1 over tf-idf",
-                           path, scoring, weighting)
+            logger.warning(
+                "%s: scoringType %d / weightingType %d; slamsim scores with L1 over tf-idf", path, scoring, weighting
+            )
         nodes, words = voc.getNode("nodes"), voc.getNode("words")
         n = nodes.size() + 1
         desc = np.zeros((n, DESCRIPTOR_BYTES), dtype=np.uint8)
@@ -227,6 +246,14 @@ def _majority(bits: np.ndarray) -> np.ndarray:
     return np.packbits(bits.mean(axis=0, dtype=np.float64) >= 0.5)
 
 
+def _nearest(desc: np.ndarray, centres: np.ndarray, chunk: int = 65536) -> np.ndarray:
+    """Index of the nearest centre (Hamming, first on ties) of each descriptor, in bounded memory."""
+    out = np.empty(len(desc), dtype=np.int64)
+    for s in range(0, len(desc), chunk):
+        out[s : s + chunk] = np.argmin(hamming(desc[s : s + chunk, None, :], centres[None, :, :]), axis=1)
+    return out
+
+
 def _kmajority(desc: np.ndarray, k: int, rng: np.random.Generator, iterations: int) -> list[np.ndarray]:
     """Cluster (n, 32) descriptors into at most k groups; returns the member index arrays."""
     n = len(desc)
@@ -246,7 +273,7 @@ def _kmajority(desc: np.ndarray, k: int, rng: np.random.Generator, iterations: i
     bits = np.unpackbits(desc, axis=1)
     labels = np.full(n, -1)
     for _ in range(iterations):
-        new = np.argmin(hamming(desc[:, None, :], c[None, :, :]), axis=1)
+        new = _nearest(desc, c)
         if np.array_equal(new, labels):
             break
         labels = new
@@ -328,7 +355,7 @@ def train_or_load_cached(
 
 def orb_descriptors(gray: np.ndarray, n_features: int = 1000) -> tuple[np.ndarray, np.ndarray]:
     """ORB keypoints (N, 2) float32 and descriptors (N, 32) uint8 of a grey image."""
-    orb = cv2.ORB_create(nfeatures=n_features)
+    orb = cv2.ORB.create(nfeatures=n_features)
     kps, desc = orb.detectAndCompute(gray, None)
     if desc is None:
         return np.zeros((0, 2), np.float32), np.zeros((0, DESCRIPTOR_BYTES), np.uint8)
@@ -342,7 +369,11 @@ def load_vocabulary(path: str | Path) -> Vocabulary:
 
 
 def train_from_images(
-    images: list[np.ndarray], k: int = 10, depth: int = 4, seed: int = 0, n_features: int = 1000,
+    images: list[np.ndarray],
+    k: int = 10,
+    depth: int = 4,
+    seed: int = 0,
+    n_features: int = 1000,
     cache_root: Path | None = None,
 ) -> tuple[Vocabulary, Path, bool]:
     """ORB descriptors of grey images -> cached trained vocabulary (see `train_or_load_cached`)."""
@@ -356,5 +387,7 @@ def configured_vocabulary(dbow2_path: Path | None, trained_path: Path | None) ->
         return load_dbow2(dbow2_path)
     if trained_path is not None:
         return Vocabulary.load(trained_path)
-    raise DataError("no vocabulary configured: give vocabulary.dbow2_path or vocabulary.trained_path "
-                    "(train one with `slamsim vocab train SEQUENCE_DIR... --out PATH`)")
+    raise DataError(
+        "no vocabulary configured: give vocabulary.dbow2_path or vocabulary.trained_path "
+        "(train one with `slamsim vocab train SEQUENCE_DIR... --out PATH`)"
+    )

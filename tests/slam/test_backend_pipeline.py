@@ -3,7 +3,9 @@
 import cv2
 import numpy as np
 import pytest
+from pydantic import ValidationError
 
+from simulator.errors import DataError
 from simulator.slam.backend import CloudBackend
 from simulator.slam.backend_config import BackendConfig
 from simulator.slam.keyframe import Keyframe
@@ -24,8 +26,15 @@ def frames(shared_data):
     for i in range(0, len(seq), 3):
         fr = seq[i]
         uv, desc = orb_descriptors(cv2.cvtColor(fr.rgb, cv2.COLOR_RGB2GRAY), 1000)
-        out[i] = (fr.timestamp_s, seq.intrinsics, poses[int(np.argmin(np.abs(stamps - fr.timestamp_s)))], fr.rgb,
-                  fr.depth_m, uv, desc)
+        out[i] = (
+            fr.timestamp_s,
+            seq.intrinsics,
+            poses[int(np.argmin(np.abs(stamps - fr.timestamp_s)))],
+            fr.rgb,
+            fr.depth_m,
+            uv,
+            desc,
+        )
     return out
 
 
@@ -36,8 +45,22 @@ def voc(frames):
 
 def kf(frames, i, agent, origin: np.ndarray, seq=None, segment=0) -> Keyframe:
     t, intr, pose, rgb, depth, uv, desc = frames[i]
-    return Keyframe(agent, i if seq is None else seq, t, intr, np.linalg.inv(origin) @ pose, rgb, depth, uv, desc,
-                    segment)
+    return Keyframe(
+        agent, i if seq is None else seq, t, intr, np.linalg.inv(origin) @ pose, rgb, depth, uv, desc, segment
+    )
+
+
+def test_from_config_loads_the_named_vocabulary(shared_data):
+    cfg = BackendConfig(vocabulary={"dbow2_path": shared_data / "vocabulary/small_voc.yml.gz"})
+    assert CloudBackend.from_config(cfg).vocabulary.n_words == 692
+    with pytest.raises(DataError, match="no vocabulary configured"):
+        CloudBackend.from_config(BackendConfig())
+    with pytest.raises(ValidationError, match="at most one"):
+        BackendConfig(vocabulary={"dbow2_path": "a", "trained_path": "b"})
+    with pytest.raises(ValidationError, match="extra"):
+        BackendConfig(loop_closur=False)
+    with pytest.raises(ValidationError, match="z_max_m"):
+        BackendConfig(z_min_m=1.0, z_max_m=0.5)
 
 
 def test_insert_is_idempotent(frames, voc):
@@ -54,24 +77,52 @@ def test_insert_is_idempotent(frames, voc):
     assert be.memory_bytes() > 0
 
 
-def test_single_agent_loop_batch_and_reconstruction(frames, voc):
+def _drift(i: int) -> np.ndarray:
+    """Odometry drift of the edge at frame i: 4 mm per frame along x (40 cm by frame 99)."""
+    t = np.eye(4)
+    t[0, 3] = 0.004 * i
+    return t
+
+
+def test_single_agent_loop_corrects_drift_and_rebuilds_grid(frames, voc):
     be = CloudBackend(BackendConfig(**CFG), voc)
     origin = frames[0][2]
-    reports = [be.process(kf(frames, i, 0, origin)) for i in sorted(frames)]
+    reports = []
+    for i in sorted(frames):
+        k = kf(frames, i, 0, origin)
+        k.pose_world_cam = _drift(i) @ k.pose_world_cam
+        reports.append(be.process(k))
     assert be.loops_accepted["intra"] >= 1
     with_loop = [r for r in reports if r.intra_accepted]
-    assert all(r.work.batch_optimization and r.work.keyframes_reintegrated > 0 for r in with_loop)
-    plain = [r for r in reports if not r.loops or not any(x.accepted for x in r.loops)]
+    assert all(r.work.batch_optimization for r in with_loop)
+    assert any(r.work.keyframes_reintegrated > 1 for r in with_loop)  # loop-triggered reconstruction
+    plain = [r for r in reports if not any(x.accepted for x in r.loops)]
     assert all(not r.work.batch_optimization and r.work.new_factors == 1 for r in plain[1:])
     assert all(r.work.grid_cells_updated > 0 for r in reports)
     poses = be.optimized_poses(0)
     assert sorted(poses) == sorted(frames)
-    # Edge poses were exact; loops (PnP is ~5 cm off the ground truth on fr1_rpy) may bend them by < 8 cm.
-    for i, (_, p) in poses.items():
-        truth = np.linalg.inv(origin) @ frames[i][2]
-        assert np.linalg.norm(p[:3, 3] - truth[:3, 3]) < 0.08
+    # The loops pull the drifted end of the trajectory back: the error of the last keyframes halves.
+    last = sorted(frames)[-5:]
+    err_edge = [np.linalg.norm(_drift(i)[:3, 3]) for i in last]
+    err_opt = [np.linalg.norm(poses[i][1][:3, 3] - (np.linalg.inv(origin) @ frames[i][2])[:3, 3]) for i in last]
+    assert np.mean(err_opt) < 0.5 * np.mean(err_edge)
     fused = be.fused_grid()
     assert fused.prob.size > 0 and (fused.prob != -1).any()
+
+
+def test_loop_that_moves_nothing_skips_reconstruction(frames, voc):
+    be = CloudBackend(BackendConfig(**CFG), voc)
+    origin = frames[0][2]
+    reports = [be.process(kf(frames, i, 0, origin)) for i in sorted(frames)]
+    with_loop = [r for r in reports if r.intra_accepted]
+    assert with_loop
+    # Exact edge poses: loops move keyframes by a few cm at most, often below the rebuild thresholds
+    # (2.5 cm, 0.005 rad); then only the new keyframe is ray-cast, otherwise the whole grid is rebuilt.
+    counts = [r.work.keyframes_reintegrated for r in with_loop]
+    assert 0 in counts and any(c > 1 for c in counts)
+    for r in with_loop:
+        n = len([x for x in reports if x.seq <= r.seq])
+        assert r.work.keyframes_reintegrated in (0, n) and r.work.grid_cells_updated > 0
 
 
 def test_second_agent_is_anchored_by_inter_agent_loop(frames, voc):
@@ -101,10 +152,14 @@ def test_second_agent_is_anchored_by_inter_agent_loop(frames, voc):
     anchor = be.anchor_transform(1)
     truth_anchor = np.linalg.inv(origin0) @ origin1
     assert np.linalg.norm(anchor[:3, 3] - truth_anchor[:3, 3]) < 0.08
+    assert be.anchor_transform(2) is None
     g0, g1 = be.agent_grid(0), be.agent_grid(1)
     assert g0.observed.any() and g1.observed.any()
     fused = be.fused_grid()
     assert (fused.prob != -1).sum() >= max(g0.observed.sum(), g1.observed.sum())
+    m1 = be.agent_map(1)
+    assert (m1.prob != -1).sum() == g1.observed.sum()
+    assert set(np.unique(fused.to_map().data)) <= {-1, 0, 100}
 
 
 def test_new_segment_has_no_odometry_factor(frames, voc):
@@ -129,3 +184,43 @@ def test_out_of_order_arrival_links_to_nearest_neighbour(frames, voc):
     poses = be.optimized_poses(0)
     truth = np.linalg.inv(origin) @ frames[3][2]
     np.testing.assert_allclose(poses[3][1], truth, atol=1e-6)
+
+
+def test_agent_seen_first_is_anchored_when_agent0_finds_it(frames, voc):
+    # Agent 1 maps frames 60..99 first (in its own frame); agent 0 then starts at frame 0 and its query finds
+    # agent 1's keyframes: the *candidate* side gets anchored.
+    be = CloudBackend(BackendConfig(**CFG), voc)
+    a1 = [i for i in sorted(frames) if i >= 60]
+    origin0, origin1 = frames[0][2], frames[a1[0]][2]
+    for n, i in enumerate(a1):
+        be.process(kf(frames, i, 1, origin1, seq=n))
+    assert not be.agent_frame_anchored(1)
+    for i in [i for i in sorted(frames) if i <= 30]:
+        rep = be.process(kf(frames, i, 0, origin0))
+        if rep.anchored_agents:
+            assert rep.anchored_agents == [1]
+    assert be.agent_frame_anchored(1)
+    for n, (_, p) in be.optimized_poses(1).items():
+        truth = np.linalg.inv(origin0) @ frames[a1[n]][2]
+        assert np.linalg.norm(p[:3, 3] - truth[:3, 3]) < 0.08
+
+
+def test_same_input_same_result_and_memory_accounting(frames, voc):
+    subset = [i for i in sorted(frames) if i <= 15 or i >= 87]
+
+    def run(store_images: bool) -> CloudBackend:
+        be = CloudBackend(BackendConfig(**CFG, store_images=store_images), voc)
+        for i in subset:
+            k = kf(frames, i, 0, frames[0][2])
+            k.pose_world_cam = _drift(i) @ k.pose_world_cam
+            be.process(k)
+        return be
+
+    a, b = run(False), run(False)
+    assert a.loops_accepted == b.loops_accepted and a.loops_accepted["intra"] >= 1
+    pa, pb = a.optimized_poses(0), b.optimized_poses(0)
+    assert all(np.array_equal(pa[s][1], pb[s][1]) for s in pa)
+    np.testing.assert_array_equal(a.fused_grid().prob, b.fused_grid().prob)
+    heavy = run(True)
+    rgbd = sum(k[3].nbytes + k[4].nbytes for i, k in frames.items() if i in subset)
+    assert heavy.memory_bytes() - a.memory_bytes() == rgbd

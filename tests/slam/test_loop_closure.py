@@ -7,7 +7,7 @@ import pytest
 from simulator.slam.backend import CloudBackend
 from simulator.slam.backend_config import BackendConfig
 from simulator.slam.keyframe import Keyframe
-from simulator.slam.loop_closure import LoopQueryWork, ransac_iterations, verify
+from simulator.slam.loop_closure import LoopQueryWork, match_by_nodes, match_descriptors, ransac_iterations, verify
 from simulator.slam.vocabulary import orb_descriptors, train_vocabulary
 from simulator.world.tum import TumSequence, read_tum_trajectory
 
@@ -25,8 +25,11 @@ def tum_keyframes(seq_dir, agent_id=0, n_features=1000, indices=None) -> list[Ke
         pose = poses[int(np.argmin(np.abs(stamps - fr.timestamp_s)))]
         first = pose if first is None else first
         uv, desc = orb_descriptors(cv2.cvtColor(fr.rgb, cv2.COLOR_RGB2GRAY), n_features)
-        out.append(Keyframe(agent_id, i, fr.timestamp_s, seq.intrinsics, np.linalg.inv(first) @ pose, fr.rgb,
-                            fr.depth_m, uv, desc))
+        out.append(
+            Keyframe(
+                agent_id, i, fr.timestamp_s, seq.intrinsics, np.linalg.inv(first) @ pose, fr.rgb, fr.depth_m, uv, desc
+            )
+        )
     return out
 
 
@@ -117,3 +120,19 @@ def test_ransac_iteration_count():
     assert ransac_iterations(1.0, 0.99, 100) == 1
     assert ransac_iterations(0.0, 0.99, 100) == 100
     assert ransac_iterations(0.5, 0.99, 1000) == 146  # log(0.01) / log(1 - 0.5^5)
+
+
+def test_bow_guided_matching_agrees_with_brute_force(rpy):
+    kfs, voc = rpy
+    q, t = kfs[85].descriptors, kfs[4].descriptors
+    brute = {tuple(p) for p in match_descriptors(q, t, 0.8, 50).tolist()}
+    one_node = {
+        tuple(p) for p in match_by_nodes(q, np.zeros(len(q), int), t, np.zeros(len(t), int), 0.8, 50)[0].tolist()
+    }
+    assert len(brute) > 100
+    assert len(brute & one_node) >= 0.95 * len(brute)
+    _, qn = voc.descend(q, 3)
+    _, tn = voc.descend(t, 3)
+    guided, compared = match_by_nodes(q, qn, t, tn, 0.8, 50)
+    assert compared < len(q) * len(t) / 20  # far fewer comparisons
+    assert len({tuple(p) for p in guided.tolist()} & brute) >= 0.5 * len(guided)

@@ -11,8 +11,11 @@ from simulator.slam.map_io import MapInfo, OccupancyMap, map_from_probability, r
 
 
 def _expected(shared_data: Path) -> np.ndarray:
-    rows = [line.split() for line in (shared_data / "maps/testmap.expected.txt").read_text().splitlines()
-            if line.strip() and not line.startswith("#")]
+    rows = [
+        line.split()
+        for line in (shared_data / "maps/testmap.expected.txt").read_text().splitlines()
+        if line.strip() and not line.startswith("#")
+    ]
     return np.array(rows, dtype=np.int8)  # first row = bottom of the image, as the loader emits
 
 
@@ -51,8 +54,9 @@ def test_probability_thresholds():
 
 
 def test_bad_files_raise_data_error(tmp_path):
-    (tmp_path / "a.yaml").write_text("image: nothere.png\nresolution: 0.1\norigin: [0, 0, 0]\n"
-                                     "occupied_thresh: 0.65\nfree_thresh: 0.2\n")
+    (tmp_path / "a.yaml").write_text(
+        "image: nothere.png\nresolution: 0.1\norigin: [0, 0, 0]\noccupied_thresh: 0.65\nfree_thresh: 0.2\n"
+    )
     with pytest.raises(DataError, match="cannot read map image"):
         read_map(tmp_path / "a.yaml")
     (tmp_path / "b.yaml").write_text("image: x.png\n")

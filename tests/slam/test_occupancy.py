@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from simulator.slam.occupancy import (
     InverseSensorModel,
@@ -9,6 +11,7 @@ from simulator.slam.occupancy import (
     depth_points_cam,
     log_odds,
     probability,
+    traversed_cells,
 )
 
 # Camera at (0.025, 0.025, 0.5) looking along +x: cam z -> world x, cam x -> world -y, cam y -> world -z.
@@ -80,3 +83,37 @@ def test_occupied_wins_within_one_observation_and_grid_grows():
     grid.integrate_rays(np.array([0.05, 0.05]), np.array([[-20.0, -30.0]]))
     assert grid.bounds_cells()[0] <= -200 and grid.bounds_cells()[1] <= -300
     assert grid.probability_grid(bounds=(0, 0, 11, 1))[0, 5] == pytest.approx(probability(0.85))
+
+
+def _segment_meets_cell(s: np.ndarray, d: np.ndarray, length: float, cell: tuple[int, int], res: float) -> bool:
+    """Liang-Barsky: does s + t d, t in [0, length], touch the closed cell box (1e-9 m slack)?"""
+    lo_t, hi_t = 0.0, length
+    for ax in (0, 1):
+        lo, hi = cell[ax] * res - 1e-9, (cell[ax] + 1) * res + 1e-9
+        if d[ax] == 0.0:
+            if not lo <= s[ax] <= hi:
+                return False
+            continue
+        t0, t1 = sorted(((lo - s[ax]) / d[ax], (hi - s[ax]) / d[ax]))
+        lo_t, hi_t = max(lo_t, t0), min(hi_t, t1)
+    return lo_t <= hi_t
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    sx=st.floats(-3, 3),
+    sy=st.floats(-3, 3),
+    angle=st.floats(0, 2 * np.pi),
+    length=st.floats(0.01, 4.0),
+)
+def test_traversed_cells_are_exactly_the_cells_on_the_segment(sx, sy, angle, length):
+    res = 0.05
+    s = np.array([sx, sy])
+    d = np.array([np.cos(angle), np.sin(angle)])
+    cells, ray = traversed_cells(s, d[None, :], np.array([length]), res)
+    got = set(map(tuple, cells.tolist()))
+    t = np.linspace(0.0, length, 20000)
+    sampled = set(map(tuple, np.floor((s + t[:, None] * d) / res).astype(int).tolist()))
+    assert sampled <= got  # nothing the segment passes through is missed
+    assert all(_segment_meets_cell(s, d, length, c, res) for c in got)  # and nothing it misses is added
+    assert np.all(ray == 0)

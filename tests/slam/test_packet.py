@@ -251,3 +251,11 @@ def test_real_tum_frame_sizes(shared_data):
     data = encode_keyframe(kf)
     assert len(data) < 0.6 * raw_size(kf)  # zlib on real RGB-D: well under the raw 2.19 MB
     assert_same(kf, decode_keyframe(data))
+
+
+@pytest.mark.parametrize(("codec", "flags"), [("zstd", 2), ("lz4", 3)])
+def test_rejects_garbage_zstd_and_lz4_payloads(codec, flags):
+    kf = make_keyframe(8, 8, 1)
+    want = raw_size(kf) - PRELUDE_LEN - HEADER_LEN
+    with pytest.raises(PacketError, match=f"corrupt {codec} payload|truncated stream"):
+        decode_keyframe(_forge(kf, b"\x00garbage" * 10, want, flags))

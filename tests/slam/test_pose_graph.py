@@ -94,8 +94,7 @@ def _two_agent_graph(kernel: RobustKernel, with_wrong: bool):
         z = _noisy_rel(truth[a][i], truth[b][j], rng, 0.01, 0.02)
         pg.add_factor(FactorSpec("loop", (pose_key(a, i), pose_key(b, j)), z, sigmas6(0.02, 0.05), robust=True))
     for (a, i), (b, j) in wrong if with_wrong else []:
-        pg.add_factor(FactorSpec("loop", (pose_key(a, i), pose_key(b, j)), np.eye(4), sigmas6(0.02, 0.05),
-                                 robust=True))
+        pg.add_factor(FactorSpec("loop", (pose_key(a, i), pose_key(b, j)), np.eye(4), sigmas6(0.02, 0.05), robust=True))
     stats = pg.optimize_batch(init)
     est = pg.estimate()
     pos = {(a, i): est.atPose3(pose_key(a, i)).translation() for a in truth for i in range(60)}
@@ -126,8 +125,11 @@ def test_without_kernel_wrong_loops_do_damage():
     for i, p in enumerate(truth):
         pg.add_node(pose_key(0, i), p)
         if i:
-            pg.add_factor(FactorSpec("odom", (pose_key(0, i - 1), pose_key(0, i)), np.linalg.inv(truth[i - 1]) @ p,
-                                     sigmas6(0.01, 0.02)))
+            pg.add_factor(
+                FactorSpec(
+                    "odom", (pose_key(0, i - 1), pose_key(0, i)), np.linalg.inv(truth[i - 1]) @ p, sigmas6(0.01, 0.02)
+                )
+            )
     pg.add_factor(FactorSpec("prior", (pose_key(0, 0),), truth[0], sigmas6(1e-4, 1e-4)))
     pg.add_factor(FactorSpec("loop", (pose_key(0, 5), pose_key(0, 25)), np.eye(4), sigmas6(0.02, 0.05), robust=True))
     pg.optimize_batch()

@@ -117,3 +117,13 @@ def test_bad_vocabulary_files(tmp_path: Path):
     (tmp_path / "x.npz").write_bytes(b"junk")
     with pytest.raises(DataError, match="not a slamsim vocabulary"):
         Vocabulary.load(tmp_path / "x.npz")
+
+
+def test_descend_levels(small_voc, euroc_descriptors):
+    d = euroc_descriptors[0]
+    words, root = small_voc.descend(d, 0)
+    assert np.all(root == 0)
+    _, lvl1 = small_voc.descend(d, 1)
+    assert set(np.unique(lvl1)) <= set(range(1, 10))  # the 9 children of the root
+    _, deep = small_voc.descend(d, 7)  # deeper than the tree: the leaves
+    np.testing.assert_array_equal(small_voc.node_word[deep], words)

@@ -1,0 +1,75 @@
+"""What a frame's keypoints measure, before tracking: depth (with edge rejection), undistortion, and
+rolling-shutter compensation. Pure functions of arrays; the frontend calls them in this order."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+
+class DepthSampler:
+    """Depth at keypoints, rejecting readings on depth discontinuities.
+
+    A corner on an occluding edge gets a mixed, unreliable depth (and on real Kinect data the depth is
+    slightly misregistered there). Inverse depth is linear in the pixel coordinates on any plane, so a
+    plane fitted to the inverse depth of the (2r+1)^2 patch around the keypoint leaves only sensor noise
+    on smooth, also slanted, surfaces (Kinect: sigma(1/z) ~ 1.4e-3 1/m); a larger deviation, or a hole
+    in the patch, rejects the reading (depth 0).
+    """
+
+    def __init__(self, min_depth_m: float, max_depth_m: float, patch_radius_px: int, max_inv_residual: float):
+        self.min_depth_m = min_depth_m
+        self.max_depth_m = max_depth_m
+        self.max_inv_residual = max_inv_residual
+        self.radius = patch_radius_px
+        dv, du = np.mgrid[-patch_radius_px : patch_radius_px + 1, -patch_radius_px : patch_radius_px + 1]
+        self._dv, self._du = dv.reshape(-1), du.reshape(-1)
+        design = np.stack([np.ones(dv.size), self._du, self._dv], axis=1)
+        self._projector = (np.linalg.pinv(design).T @ design.T).T  # patch -> its plane fit, (P, P)
+
+    def sample(self, uv: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
+        """Depth [m] at pixel positions `uv` (N, 2); 0 where missing, out of range or on an edge."""
+        if len(uv) == 0:
+            return np.zeros(0)
+        h, w = depth_m.shape[:2]
+        u = np.clip(np.rint(uv[:, 0]).astype(np.int64), 0, w - 1)
+        v = np.clip(np.rint(uv[:, 1]).astype(np.int64), 0, h - 1)
+        z = depth_m[v, u].astype(np.float64)
+        ok = np.isfinite(z) & (z >= self.min_depth_m) & (z <= self.max_depth_m)
+        if self.radius > 0:
+            pv = np.clip(v[:, None] + self._dv[None, :], 0, h - 1)
+            pu = np.clip(u[:, None] + self._du[None, :], 0, w - 1)
+            patch = depth_m[pv, pu].astype(np.float64)
+            valid = patch > 0
+            inv = np.where(valid, 1.0 / np.where(valid, patch, 1.0), 0.0)
+            residual = inv - inv @ self._projector.T
+            ok &= valid.all(axis=1) & (np.abs(residual).max(axis=1) <= self.max_inv_residual)
+        return np.where(ok, z, 0.0)
+
+
+def undistort(uv: np.ndarray, K: np.ndarray, distortion: np.ndarray) -> np.ndarray:
+    """Distorted pixels (N, 2) -> ideal pinhole pixels of the same K (OpenCV distortion model)."""
+    if len(uv) == 0:
+        return uv
+    out = cv2.undistortPoints(uv.reshape(-1, 1, 2).astype(np.float32), K, distortion, P=K)
+    return np.asarray(out).reshape(-1, 2).astype(np.float32)
+
+
+def rolling_shutter_correct(
+    uv: np.ndarray, K: np.ndarray, height: int, readout_s: float, velocity: np.ndarray, velocity_dt_s: float
+) -> np.ndarray:
+    """Move keypoints to where a global shutter at the middle row would have seen them.
+
+    Row v is read (v / H - 1/2) * readout seconds after the middle row. Under the constant-velocity model
+    (`velocity` = T_prev_cur over `velocity_dt_s`) the camera has turned by omega times that, so the bearing
+    seen at row v is rotated back by it (first order, rotation only: at 1-2 m the translation is negligible).
+    """
+    rvec, _ = cv2.Rodrigues(velocity[:3, :3])
+    omega = np.asarray(rvec).reshape(3) / velocity_dt_s  # [rad/s] in the camera frame
+    delta = (uv[:, 1].astype(np.float64) / height - 0.5) * readout_s
+    bearing = np.stack([(uv[:, 0] - K[0, 2]) / K[0, 0], (uv[:, 1] - K[1, 2]) / K[1, 1], np.ones(len(uv))], axis=1)
+    corrected = bearing + np.cross(delta[:, None] * omega[None, :], bearing)  # R(delta * omega) @ b
+    z = corrected[:, 2]
+    u = K[0, 0] * corrected[:, 0] / z + K[0, 2]
+    v = K[1, 1] * corrected[:, 1] / z + K[1, 2]
+    return np.stack([u, v], axis=1).astype(np.float32)

@@ -1,0 +1,127 @@
+"""Frontend building blocks: radius search, matching, pose refinement, depth sampling, shutter model."""
+
+import cv2
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from simulator.slam.camera import TUM_DEFAULT
+from simulator.slam.features import bucket_select
+from simulator.slam.matching import brute_force_match, guided_match, hamming, radius_pairs
+from simulator.slam.measurements import DepthSampler, rolling_shutter_correct, undistort
+from simulator.slam.pose import pnp_ransac, ransac_iterations_needed, refine_pose, se3_exp
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10**6), n=st.integers(0, 60), m=st.integers(0, 60), radius=st.floats(1.0, 40.0))
+def test_radius_pairs_equals_brute_force(seed, n, m, radius):
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(-20, 200, size=(n, 2))
+    p = rng.uniform(0, 180, size=(m, 2))
+    qi, pj = radius_pairs(q, p, radius)
+    d = np.linalg.norm(q[:, None, :] - p[None, :, :], axis=2) if n and m else np.zeros((n, m))
+    expected = sorted(zip(*np.nonzero(d < radius), strict=True))
+    assert sorted(zip(qi.tolist(), pj.tolist(), strict=True)) == [(int(a), int(b)) for a, b in expected]
+
+
+def test_hamming_matches_opencv():
+    rng = np.random.default_rng(1)
+    a = rng.integers(0, 256, (50, 32), dtype=np.uint8)
+    b = rng.integers(0, 256, (50, 32), dtype=np.uint8)
+    expected = [cv2.norm(a[i], b[i], cv2.NORM_HAMMING) for i in range(50)]
+    assert hamming(a, b).tolist() == expected
+
+
+def test_guided_and_brute_force_matching_are_one_to_one_and_correct():
+    rng = np.random.default_rng(2)
+    desc = rng.integers(0, 256, (200, 32), dtype=np.uint8)
+    uv = rng.uniform(0, 600, (200, 2)).astype(np.float32)
+    noisy = desc.copy()
+    flips = rng.integers(0, 256, (200, 4))
+    for i in range(200):
+        for bit in flips[i]:
+            noisy[i, bit // 8] ^= 1 << (bit % 8)  # a few bits differ, as between two views
+    proj = uv + rng.normal(0, 2, uv.shape)
+    m = guided_match(proj, np.arange(200), desc, uv, noisy, radius_px=10.0, max_hamming=64, ratio=0.9)
+    assert len(m) >= 190 and np.array_equal(m.feature_idx, m.map_idx)
+    assert len(set(m.feature_idx.tolist())) == len(m) and len(set(m.map_idx.tolist())) == len(m)
+    bf = brute_force_match(noisy, desc, max_hamming=64, ratio=0.8)
+    assert len(bf) >= 190 and np.array_equal(bf.feature_idx, bf.map_idx)
+    assert bf.pairs_compared == 200 * 200
+
+
+def test_bucket_select_spreads_features():
+    rng = np.random.default_rng(3)
+    cluster = rng.uniform(0, 50, (500, 2))  # strong corners all in one corner of the image
+    spread = rng.uniform(0, 640, (500, 2)) * [1, 0.75]
+    uv = np.vstack([cluster, spread]).astype(np.float32)
+    response = np.concatenate([np.full(500, 10.0), np.full(500, 1.0)]).astype(np.float32)
+    keep = bucket_select(uv, response, 640, 480, 8, 6, 200)
+    assert len(keep) == 200 and len(set(keep.tolist())) == 200
+    assert (keep >= 500).sum() > 100  # most of the budget goes to the other cells
+
+
+def synthetic_view(seed=0, n=300, outliers=60):
+    rng = np.random.default_rng(seed)
+    K = TUM_DEFAULT.matrix
+    pts = np.column_stack([rng.uniform(-2, 2, n), rng.uniform(-1.5, 1.5, n), rng.uniform(1.5, 4, n)])
+    T_true = se3_exp(np.array([0.02, -0.03, 0.01, 0.05, -0.02, 0.04]))
+    Xc = pts @ T_true[:3, :3].T + T_true[:3, 3]
+    uv = TUM_DEFAULT.project(Xc) + rng.normal(0, 0.5, (n, 2))
+    uv[:outliers] = rng.uniform(0, 640, (outliers, 2))  # gross mismatches
+    depth = Xc[:, 2] + rng.normal(0, 0.005, n)
+    return K, pts, uv, depth, T_true
+
+
+def test_pnp_ransac_and_refinement_recover_the_pose():
+    K, pts, uv, depth, T_true = synthetic_view()
+    ransac = pnp_ransac(pts, uv, K, None, 200, 4.0, 0.99, seed=0)
+    assert ransac.ok and set(ransac.inliers.tolist()) >= set(range(60, 300)) - set(range(60, 70))
+    init = np.zeros(len(pts), bool)
+    init[ransac.inliers] = True
+    ref = refine_pose(np.eye(4), pts, uv, np.ones(len(pts)), depth, K, 0.08, init, 3, 10)
+    np.testing.assert_allclose(ref.T_cw, T_true, atol=2e-3)
+    assert not ref.inlier_mask[:60].any() and ref.inlier_mask[60:].mean() > 0.95
+
+
+def test_ransac_iteration_count_follows_opencv_formula():
+    assert ransac_iterations_needed(1.0, 0.99, 100) == 1
+    assert ransac_iterations_needed(0.5, 0.99, 1000) == 72  # log(0.01) / log(1 - 0.5^4)
+    assert ransac_iterations_needed(0.01, 0.99, 100) == 100
+
+
+def test_depth_sampler_accepts_slanted_planes_and_rejects_edges():
+    h, w = 60, 80
+    vv, uu = np.mgrid[0:h, 0:w]
+    inv = 0.5 + 0.004 * uu + 0.002 * vv  # a slanted plane: inverse depth is linear in the pixels
+    depth = (1.0 / inv).astype(np.float32)
+    depth[:, 40:] = 1.0  # a step: occluding edge at u = 40
+    depth[50:, :] = 0.0  # a hole
+    sampler = DepthSampler(0.1, 8.0, 2, 0.01)
+    z = sampler.sample(np.array([[20.0, 20.0], [40.0, 20.0], [60.0, 20.0], [20.0, 49.0]], np.float32), depth)
+    assert z[0] == pytest.approx(depth[20, 20]) and z[2] == pytest.approx(1.0)
+    assert z[1] == 0.0 and z[3] == 0.0
+
+
+def test_undistort_is_identity_without_distortion_and_inverts_projection():
+    K = TUM_DEFAULT.matrix
+    uv = np.array([[100.0, 50.0], [320.0, 240.0], [600.0, 400.0]], np.float32)
+    np.testing.assert_allclose(undistort(uv, K, np.zeros(5)), uv, atol=1e-3)
+    d = np.array([0.262383, -0.953104, -0.005358, 0.002628, 1.163314])
+    rays = np.column_stack([(uv[:, 0] - K[0, 2]) / K[0, 0], (uv[:, 1] - K[1, 2]) / K[1, 1], np.ones(3)])
+    distorted, _ = cv2.projectPoints(rays, np.zeros(3), np.zeros(3), K, d)
+    np.testing.assert_allclose(undistort(distorted.reshape(-1, 2).astype(np.float32), K, d), uv, atol=0.05)
+
+
+def test_rolling_shutter_correction():
+    K = TUM_DEFAULT.matrix
+    uv = np.array([[320.0, 0.0], [320.0, 240.0], [320.0, 480.0]], np.float32)
+    still = np.eye(4)
+    np.testing.assert_allclose(rolling_shutter_correct(uv, K, 480, 0.02, still, 0.033), uv, atol=1e-4)
+    yaw = np.eye(4)
+    yaw[:3, :3] = cv2.Rodrigues(np.array([0.0, 0.1, 0.0]))[0]  # turning about the camera's y axis
+    out = rolling_shutter_correct(uv, K, 480, 0.02, yaw, 0.033)
+    assert out[1, 0] == pytest.approx(320.0, abs=1e-3)  # the middle row is the reference
+    shift = 525.0 * 0.1 / 0.033 * 0.01  # focal * omega * half the readout
+    assert out[2, 0] - 320.0 == pytest.approx(shift, rel=0.02) and out[0, 0] - 320.0 == pytest.approx(-shift, rel=0.02)

@@ -1,0 +1,61 @@
+"""Edge frontend on a rendered sequence (pybullet, TUM layout): APE <= 1 % of the path length."""
+
+import numpy as np
+import pytest
+import yaml
+from evo.core import metrics, sync
+from evo.core.trajectory import PoseTrajectory3D
+from evo.tools import file_interface
+
+from simulator.slam.frontend_config import FrontendConfig
+from simulator.slam.vo import run_vo
+
+SCENE = {
+    "name": "frontend_room",
+    "size_m": [8.0, 8.0],
+    "texture_seed": 7,
+    "texture_px_per_m": 40,
+    "floor_px_per_m": 20,
+    "boxes": [{"center_m": [1.5, 1.5], "size_m": [0.8, 0.8, 0.8]}],
+    "cylinders": [{"center_m": [-1.5, -1.0], "radius_m": 0.3, "height_m": 1.2}],
+    "boards": [{"center_m": [3.2, -1.0], "yaw_deg": 0}],
+}
+
+
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory):
+    from simulator.world.config import WorldConfig
+    from simulator.world.recording import record_world
+
+    mp = pytest.MonkeyPatch()
+    mp.setenv("SLAMSIM_CACHE", str(tmp_path_factory.getbasetemp() / "frontend-render-cache"))
+    scene_path = tmp_path_factory.mktemp("scenes") / "frontend_room.yaml"
+    scene_path.write_text(yaml.safe_dump(SCENE))
+    world = WorldConfig.model_validate(
+        {
+            "scene": str(scene_path),
+            "camera": {"width": 320, "height": 240, "rate_hz": 10.0},
+            "robots": [{"waypoints_m": [[-2.0, -2.5], [1.5, -2.5], [1.5, 0.5]], "loop": False, "speed_mps": 0.3,
+                        "turn_rate_dps": 30.0}],
+        }
+    )
+    try:
+        seq = record_world(world, duration_s=16.0, seed=5, progress=False, processes=1)[0]
+    finally:
+        mp.undo()
+    return seq.path
+
+
+def test_rendered_ape_below_one_percent_of_path(rendered):
+    result = run_vo(rendered, FrontendConfig())
+    assert result.n_lost == 0
+    gt = file_interface.read_tum_trajectory_file(str(rendered / "groundtruth.txt"))
+    est = PoseTrajectory3D(poses_se3=list(result.poses), timestamps=result.timestamps_s)
+    gt, est = sync.associate_trajectories(gt, est, max_diff=0.01)
+    est.align(gt, correct_scale=False)
+    ape = metrics.APE(metrics.PoseRelation.translation_part)
+    ape.process_data((gt, est))
+    rmse = float(ape.get_statistic(metrics.StatisticsType.rmse))
+    path_length = float(np.sum(np.linalg.norm(np.diff(gt.positions_xyz, axis=0), axis=1)))
+    assert path_length > 3.0
+    assert rmse <= 0.01 * path_length, f"APE RMSE {rmse:.4f} m on a {path_length:.2f} m path"
