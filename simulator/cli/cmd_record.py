@@ -8,15 +8,11 @@ from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "record", help="render the scenario's RGB-D sequences (TUM layout, cached)"
-    )
+    parser = subparsers.add_parser("record", help="render the scenario's RGB-D sequences (TUM layout, cached)")
     parser.add_argument("scenario", type=Path, help="scenario YAML with a world: section")
     parser.add_argument("--out", type=Path, default=None, help="also link each agent's sequence into DIR")
     parser.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
-    parser.add_argument(
-        "--processes", type=int, default=None, help="renderer processes (default: one per CPU)"
-    )
+    parser.add_argument("--processes", type=int, default=None, help="renderer processes (default: one per CPU)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(handler=run)
 

@@ -14,6 +14,7 @@ import logging
 import os
 import shutil
 import tempfile
+import time
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -53,9 +54,7 @@ def _listing_digest(files: Mapping[str, Mapping[str, Any]]) -> str:
 
 def _payload_files(directory: Path) -> list[str]:
     return sorted(
-        p.relative_to(directory).as_posix()
-        for p in directory.rglob("*")
-        if p.is_file() and p.name != MANIFEST
+        p.relative_to(directory).as_posix() for p in directory.rglob("*") if p.is_file() and p.name != MANIFEST
     )
 
 
@@ -77,8 +76,12 @@ def write_manifest(directory: Path, key: str, meta: Mapping[str, Any]) -> None:
     os.replace(tmp, directory / MANIFEST)
 
 
-def verify_entry(directory: Path, key: str | None = None) -> dict[str, Any]:
-    """The entry's manifest if every file matches it; `CacheError` naming the first problem otherwise."""
+def verify_entry(directory: Path, key: str | None = None, checksums: bool = True) -> dict[str, Any]:
+    """The entry's manifest if every file matches it; `CacheError` naming the first problem otherwise.
+
+    With `checksums=False` only the manifest's own digest, the file set and the sizes are checked
+    (catches partial, truncated and deleted files, not bytes altered in place; ~1000x faster).
+    """
     path = directory / MANIFEST
     try:
         manifest = json.loads(path.read_text())
@@ -89,9 +92,7 @@ def verify_entry(directory: Path, key: str | None = None) -> dict[str, Any]:
     if not isinstance(manifest, dict) or not isinstance(manifest.get("files"), dict):
         raise CacheError(f"{directory}: malformed {MANIFEST}")
     if manifest.get("version") != MANIFEST_VERSION:
-        raise CacheError(
-            f"{directory}: manifest version {manifest.get('version')}, expected {MANIFEST_VERSION}"
-        )
+        raise CacheError(f"{directory}: manifest version {manifest.get('version')}, expected {MANIFEST_VERSION}")
     if key is not None and manifest.get("key") != key:
         raise CacheError(f"{directory}: manifest key {manifest.get('key')} != {key}")
     files: dict[str, Any] = manifest["files"]
@@ -110,26 +111,52 @@ def verify_entry(directory: Path, key: str | None = None) -> dict[str, Any]:
         if name not in present:
             raise CacheError(f"{directory}: missing {name}")
         if fpath.stat().st_size != want["size"]:
-            raise CacheError(
-                f"{directory}: {name} has {fpath.stat().st_size} bytes, manifest says {want['size']}"
-            )
-        if file_sha256(fpath) != want["sha256"]:
+            raise CacheError(f"{directory}: {name} has {fpath.stat().st_size} bytes, manifest says {want['size']}")
+        if checksums and file_sha256(fpath) != want["sha256"]:
             raise CacheError(f"{directory}: {name} checksum mismatch")
     return manifest
 
 
-def staging_dir(key: str) -> Path:
+def staging_dir(key: str, root: Path | None = None) -> Path:
     """A fresh folder beside the entries (same file system, so the final rename is atomic)."""
-    root = frames_root()
+    root = frames_root() if root is None else root
     root.mkdir(parents=True, exist_ok=True)
-    return Path(tempfile.mkdtemp(prefix=f".staging-{key}-", dir=root))
+    return Path(tempfile.mkdtemp(prefix=f".staging-{key}-{os.getpid()}-", dir=root))
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_stale(root: Path | None = None) -> int:
+    """Delete staging and discarded folders left by processes that no longer run (killed renders)."""
+    root = frames_root() if root is None else root
+    if not root.is_dir():
+        return 0
+    removed = 0
+    for path in root.glob(".*-*"):
+        parts = path.name.split("-")
+        if parts[0] not in (".staging", ".discard") or len(parts) < 3 or not parts[2].isdigit():
+            continue
+        if not _pid_alive(int(parts[2])):
+            shutil.rmtree(path, ignore_errors=True)
+            removed += 1
+    if removed:
+        log.info("removed %d stale staging folders under %s", removed, root)
+    return removed
 
 
 def discard(directory: Path) -> None:
     """Remove an entry (moved aside first, so a half-deleted entry never sits under its key)."""
     if not directory.exists():
         return
-    aside = directory.with_name(f".discard-{directory.name}-{os.getpid()}")
+    aside = directory.with_name(f".discard-{directory.name}-{os.getpid()}-{time.monotonic_ns()}")
     os.replace(directory, aside)
     shutil.rmtree(aside, ignore_errors=True)
 

@@ -45,15 +45,11 @@ def footprint_distance(spec: SceneSpec, points: np.ndarray) -> np.ndarray:
     for cyl in spec.cylinders:
         best = np.minimum(best, np.maximum(np.linalg.norm(pts - cyl.center_m, axis=1) - cyl.radius_m, 0.0))
     for sph in spec.spheres:
-        best = np.minimum(
-            best, np.maximum(np.linalg.norm(pts - sph.center_m[:2], axis=1) - sph.radius_m, 0.0)
-        )
+        best = np.minimum(best, np.maximum(np.linalg.norm(pts - sph.center_m[:2], axis=1) - sph.radius_m, 0.0))
     return best
 
 
-def path_clearance_m(
-    spec: SceneSpec, waypoints: list[tuple[float, float]], loop: bool, step_m: float = 0.05
-) -> float:
+def path_clearance_m(spec: SceneSpec, waypoints: list[tuple[float, float]], loop: bool, step_m: float = 0.05) -> float:
     """Smallest distance between the straight legs of a path and any footprint."""
     wps = list(waypoints) + ([waypoints[0]] if loop else [])
     samples = []

@@ -7,7 +7,6 @@ level. Every model rejects unknown keys, and every number carries its unit in it
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -123,9 +122,3 @@ class WorldConfig(_Strict):
     camera: CameraConfig = CameraConfig()
     depth_noise: DepthNoiseConfig = DepthNoiseConfig()
     rgb_noise: RgbNoiseConfig = RgbNoiseConfig()
-
-    def scene_path(self, base_dir: Path | None = None) -> Path:
-        """Resolve `scene` to a file (see `simulator.world.scene_spec.resolve_scene_path`)."""
-        from simulator.world.scene_spec import resolve_scene_path
-
-        return resolve_scene_path(self.scene, base_dir)

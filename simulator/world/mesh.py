@@ -128,9 +128,7 @@ def cylinder_surfaces(
 
     def cap(s: np.ndarray, t: np.ndarray) -> np.ndarray:  # clockwise in s so the cap faces up
         r = radius * t
-        return np.stack(
-            [cx + r * np.cos(-tau * s), cy + r * np.sin(-tau * s), np.full_like(s, height)], axis=1
-        )
+        return np.stack([cx + r * np.cos(-tau * s), cy + r * np.sin(-tau * s), np.full_like(s, height)], axis=1)
 
     def cap_n(s: np.ndarray, t: np.ndarray) -> np.ndarray:
         return np.broadcast_to(np.array([0.0, 0.0, 1.0]), (len(s), 3))

@@ -16,20 +16,23 @@ def noisy_depth(depth_m: np.ndarray, cfg: DepthNoiseConfig, rng: np.random.Gener
     The range gate [min_range_m, max_range_m] always applies (it is the sensor's range); Gaussian
     noise with sigma = k_per_m * z^2 is added only when `cfg.enabled`.
     """
-    z = np.array(depth_m, dtype=np.float64)
-    valid = np.isfinite(z) & (z >= cfg.min_range_m) & (z <= cfg.max_range_m)
-    z[~valid] = 0.0
+    z = np.asarray(depth_m, dtype=np.float32)
+    valid = (z >= cfg.min_range_m) & (z <= cfg.max_range_m)  # inf (nothing hit) fails the test
+    out = np.where(valid, z, np.float32(0.0))
     if cfg.enabled and cfg.k_per_m > 0.0:
-        sigma = np.float32(cfg.k_per_m) * np.square(z, dtype=np.float32)
-        z += rng.standard_normal(z.shape, dtype=np.float32) * sigma
-        z[z < 0.0] = 0.0
-    return z
+        sigma = out * out
+        sigma *= np.float32(cfg.k_per_m)
+        sigma *= rng.standard_normal(out.shape, dtype=np.float32)
+        out += sigma
+        np.maximum(out, np.float32(0.0), out=out)
+    return out
 
 
 def quantize_depth(depth_m: np.ndarray, depth_factor: float) -> np.ndarray:
     """Metres -> 16-bit TUM depth (round(z * factor)); readings beyond the 16-bit range become 0."""
-    q = np.rint(np.asarray(depth_m, dtype=np.float64) * depth_factor)
-    q[(q > UINT16_MAX) | ~np.isfinite(q)] = 0
+    q = np.asarray(depth_m, dtype=np.float32) * np.float32(depth_factor)
+    np.rint(q, out=q)
+    q[~(q <= UINT16_MAX)] = 0  # also NaN and inf
     return q.astype(np.uint16)
 
 

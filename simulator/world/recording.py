@@ -2,26 +2,22 @@
 
 `record_world` resolves the scene, computes one cache key per agent (scene, robot path, camera,
 noise, seed, frame count, code versions), reuses entries whose manifest verifies, and renders the
-rest in parallel processes (one pybullet DIRECT client each) under a rich progress bar. A corrupt
-or partial entry is logged, discarded and rendered again, never used.
+rest in parallel processes (one pybullet DIRECT client each, see `render_pool`) under a rich progress
+bar. A corrupt or partial entry is logged, discarded and rendered again, never used.
 """
 
 from __future__ import annotations
 
+import itertools
 import logging
 import math
-import multiprocessing as mp
-import os
-import queue
 import shutil
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from simulator.errors import CacheError, ConfigError
 from simulator.rng import component_rng
@@ -30,16 +26,17 @@ from simulator.world.clearance import ROBOT_RADIUS_M, path_clearance_m
 from simulator.world.config import CameraConfig, DepthNoiseConfig, RgbNoiseConfig, RobotConfig, WorldConfig
 from simulator.world.geometry import mount_transform, planar_pose
 from simulator.world.noise import noisy_depth, noisy_rgb, quantize_depth
+from simulator.world.render_pool import render_in_processes, worker_count
 from simulator.world.renderer import RgbdRenderer, renderer_name
 from simulator.world.robot import simulate
 from simulator.world.scene_build import scene_elements
 from simulator.world.scene_spec import SceneSpec, load_scene
-from simulator.world.sequence_writer import SequenceWriter, frame_timestamp
+from simulator.world.sequence_writer import frame_timestamp, prepare_sequence_dir, write_frame, write_index
 from simulator.world.textures import TEXTURE_VERSION
 
 log = logging.getLogger(__name__)
 
-FRAMES_VERSION = 1  # bump when rendering, kinematics, noise or file layout change what gets written
+FRAMES_VERSION = 2  # bump when rendering, kinematics, noise or file layout change what gets written
 PROGRESS_EVERY = 10  # frames between progress reports from a renderer process
 
 
@@ -115,63 +112,96 @@ def make_jobs(world: WorldConfig, scene: SceneSpec, duration_s: float, seed: int
     return jobs
 
 
-def render_sequence(job: AgentJob, directory: Path, report: Callable[[int], None] | None = None) -> int:
-    """Render job's frames into `directory` (TUM RGB-D layout); returns the number of frames."""
+@dataclass(frozen=True)
+class FrameChunk:
+    """Frames [start, stop) of one agent, rendered by one process into the agent's staging folder."""
+
+    job: AgentJob
+    start: int
+    stop: int
+    directory: Path
+
+    @property
+    def label(self) -> str:
+        return f"agent {self.job.agent_id}"
+
+    @property
+    def n_frames(self) -> int:
+        return self.stop - self.start
+
+
+def render_chunk(chunk: FrameChunk, report: Callable[[int], None] | None = None) -> int:
+    """Render, add sensor noise to and write the chunk's frames; returns how many."""
+    job = chunk.job
     intr = job.camera.intrinsics()
-    base_T_cam, poses = camera_poses(job.robot, job.camera, job.n_frames)
-    title = f"{job.scene.name} agent {job.agent_id}"
-    writer = SequenceWriter(directory, intr, base_T_cam, title)
+    _, poses = camera_poses(job.robot, job.camera, job.n_frames)
     with RgbdRenderer(job.scene, intr, job.camera.near_m, job.camera.far_m) as renderer:
-        for k, world_T_cam in enumerate(poses):
-            image = renderer.render(world_T_cam)
+        for k in range(chunk.start, chunk.stop):
+            image = renderer.render(poses[k])
             depth_rng = component_rng(job.seed, "world", job.agent_id, "depth_noise", k)
             rgb_rng = component_rng(job.seed, "world", job.agent_id, "rgb_noise", k)
             depth = quantize_depth(noisy_depth(image.depth_m, job.depth_noise, depth_rng), intr.depth_factor)
-            writer.add(
-                frame_timestamp(k, job.camera.rate_hz),
-                noisy_rgb(image.rgb, job.rgb_noise, rgb_rng),
-                depth,
-                world_T_cam,
-            )
-            if report is not None and ((k + 1) % PROGRESS_EVERY == 0 or k + 1 == job.n_frames):
-                report(k + 1)
-    return writer.finish()
+            rgb = noisy_rgb(image.rgb, job.rgb_noise, rgb_rng)
+            write_frame(chunk.directory, frame_timestamp(k, job.camera.rate_hz), rgb, depth)
+            done = k + 1 - chunk.start
+            if report is not None and (done % PROGRESS_EVERY == 0 or k + 1 == chunk.stop):
+                report(done)
+    return chunk.n_frames
 
 
-def render_job(job: AgentJob, report: Callable[[int], None] | None = None) -> int:
-    """Render one agent into a staging folder, seal it with its manifest and commit it under its key."""
-    staged = cache.staging_dir(job.key)
-    try:
-        n = render_sequence(job, staged, report)
-        cache.write_manifest(
-            staged, job.key, {"agent_id": job.agent_id, "n_frames": n, "scene": job.scene.name}
-        )
-        cache.commit(staged, cache.frames_root() / job.key)
-    except BaseException:
-        shutil.rmtree(staged, ignore_errors=True)
-        raise
+def write_sequence_index(job: AgentJob, directory: Path) -> None:
+    """The index files and camera of a fully rendered agent (frames are already in `directory`)."""
+    base_T_cam, poses = camera_poses(job.robot, job.camera, job.n_frames)
+    stamps = [frame_timestamp(k, job.camera.rate_hz) for k in range(job.n_frames)]
+    title = f"{job.scene.name} agent {job.agent_id}"
+    write_index(directory, stamps, poses, job.camera.intrinsics(), base_T_cam, title)
+
+
+def render_sequence(job: AgentJob, directory: Path, report: Callable[[int], None] | None = None) -> int:
+    """Render a whole agent into `directory` (TUM RGB-D layout) in this process; returns the frames."""
+    prepare_sequence_dir(directory)
+    n = render_chunk(FrameChunk(job, 0, job.n_frames, directory), report)
+    write_sequence_index(job, directory)
     return n
 
 
-_progress_queue: Any = None
+def _split(n_frames: int, parts: int) -> list[tuple[int, int]]:
+    edges = [round(i * n_frames / parts) for i in range(parts + 1)]
+    return [(a, b) for a, b in itertools.pairwise(edges) if b > a]
 
 
-def _init_worker(progress_queue: Any) -> None:
-    global _progress_queue
-    _progress_queue = progress_queue
+def render_jobs(jobs: list[AgentJob], progress: bool, processes: int | None) -> None:
+    """Render agents into staging folders, in parallel, then seal and commit each one.
+
+    When the agents do not divide evenly among the processes (3 agents, 2 processes; or 1 agent),
+    every agent is split into one chunk per process so that the processes finish together. The
+    frames do not depend on the split: poses are computed up front and each frame has its own noise.
+    """
+    n_proc = worker_count(len(jobs), processes)
+    per_job = 1 if len(jobs) % n_proc == 0 else n_proc
+    staged = {job.key: cache.staging_dir(job.key) for job in jobs}
+    try:
+        chunks = []
+        for job in jobs:
+            prepare_sequence_dir(staged[job.key])
+            chunks += [FrameChunk(job, a, b, staged[job.key]) for a, b in _split(job.n_frames, per_job)]
+        render_in_processes(chunks, render_chunk, progress, n_proc)
+        for job in jobs:
+            write_sequence_index(job, staged[job.key])
+            meta = {"agent_id": job.agent_id, "n_frames": job.n_frames, "scene": job.scene.name}
+            cache.write_manifest(staged[job.key], job.key, meta)
+            cache.commit(staged[job.key], cache.frames_root() / job.key)
+    finally:
+        for directory in staged.values():
+            shutil.rmtree(directory, ignore_errors=True)  # a no-op for the committed ones
 
 
-def _worker(job: AgentJob) -> int:
-    q = _progress_queue
-    return render_job(job, (lambda done: q.put((job.agent_id, done))) if q is not None else None)
-
-
-def _reusable(job: AgentJob) -> bool:
+def _reusable(job: AgentJob, checksums: bool) -> bool:
     entry = cache.frames_root() / job.key
     if not entry.exists():
         return False
     try:
-        cache.verify_entry(entry, job.key)
+        cache.verify_entry(entry, job.key, checksums=checksums)
     except CacheError as exc:
         log.warning("discarding frame cache entry: %s; re-rendering agent %d", exc, job.agent_id)
         cache.discard(entry)
@@ -187,14 +217,17 @@ def record_world(
     progress: bool = True,
     processes: int | None = None,
     scene_dir: Path | None = None,
+    verify_checksums: bool = True,
 ) -> list[RecordedSequence]:
     """Make sure every agent's sequence is in the frame cache; one `RecordedSequence` per agent.
 
-    `processes` caps the renderer processes (default: one per CPU, at most one per agent; 1 renders
-    in this process). Renderer processes are spawned, so a script calling this with more than one
-    process needs the usual `if __name__ == "__main__":` guard. `out_dir`, if given, gets a symlink
+    `processes` caps the renderer processes (default: one per CPU; 1 renders in this process; agents
+    are split into frame chunks when they do not divide evenly among the processes). Renderer
+    processes are spawned, so a script calling this with more than one process needs the usual
+    `if __name__ == "__main__":` guard. `out_dir`, if given, gets a symlink
     `agent<i>` to each cached sequence. `scene_dir` resolves a relative scene path (e.g. the scenario
-    file's folder).
+    file's folder). `verify_checksums=False` checks a cached entry's file set and sizes only, not its
+    SHA-256 sums (for sweeps that reuse the same frames many times).
     """
     scene = load_scene(world.scene, scene_dir)
     for agent_id, robot in enumerate(world.robots):
@@ -207,63 +240,20 @@ def record_world(
                 scene.name,
             )
     jobs = make_jobs(world, scene, duration_s, seed)
-    reused = {job.agent_id for job in jobs if _reusable(job)}
+    cache.remove_stale()
+    reused = {job.agent_id for job in jobs if _reusable(job, verify_checksums)}
     todo = [job for job in jobs if job.agent_id not in reused]
     if todo:
         scene_elements(scene)  # generate the textures once, before the renderer processes share them
-        _render_all(todo, progress, processes)
+        render_jobs(todo, progress, processes)
     results = [
-        RecordedSequence(j.agent_id, cache.frames_root() / j.key, j.key, j.n_frames, j.agent_id in reused)
-        for j in jobs
+        RecordedSequence(j.agent_id, cache.frames_root() / j.key, j.key, j.n_frames, j.agent_id in reused) for j in jobs
     ]
     for r in results:
         log.info("agent %d: %s (%d frames%s)", r.agent_id, r.path, r.n_frames, ", cached" if r.reused else "")
     if out_dir is not None:
         link_sequences(results, out_dir)
     return results
-
-
-def _render_all(jobs: list[AgentJob], progress: bool, processes: int | None) -> None:
-    n_proc = max(1, min(processes or os.cpu_count() or 1, len(jobs)))
-    if mp.current_process().daemon:
-        n_proc = 1  # a daemonic worker (e.g. of a process pool) may not start children
-    with Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeRemainingColumn(),
-        disable=not progress,
-    ) as bar:
-        tasks = {j.agent_id: bar.add_task(f"agent {j.agent_id}", total=j.n_frames) for j in jobs}
-
-        def update(agent_id: int, done: int) -> None:
-            bar.update(tasks[agent_id], completed=done)
-
-        if n_proc == 1:
-            for job in jobs:
-                render_job(job, lambda done, a=job.agent_id: update(a, done))  # type: ignore[misc]
-            return
-        ctx = mp.get_context("spawn")
-        progress_queue = ctx.Queue()
-        with ProcessPoolExecutor(
-            n_proc, mp_context=ctx, initializer=_init_worker, initargs=(progress_queue,)
-        ) as pool:
-            pending: set[Future[int]] = {pool.submit(_worker, job) for job in jobs}
-            while pending:
-                finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
-                _drain(progress_queue, update)
-                for fut in finished:
-                    fut.result()  # re-raise a renderer's error here
-            _drain(progress_queue, update)
-
-
-def _drain(progress_queue: Any, update: Callable[[int, int], None]) -> None:
-    while True:
-        try:
-            agent_id, done = progress_queue.get_nowait()
-        except queue.Empty:
-            return
-        update(agent_id, done)
 
 
 def link_sequences(results: list[RecordedSequence], out_dir: Path) -> None:

@@ -1,17 +1,21 @@
 """One pybullet client (DIRECT, TinyRenderer) holding a scene and rendering ideal RGB-D images.
 
-Use one `RgbdRenderer` per process: pybullet clients are not shared across processes. The hardware
-EGL renderer is used only when asked for (`SLAMSIM_EGL=1`) and its plugin loads; its pixels differ
-from TinyRenderer's, so the renderer's name is part of every frame-cache key.
+Use one `RgbdRenderer` per process: pybullet clients are not shared across processes.
+
+Why not EGL: pybullet's EGL plugin does load here (Mesa llvmpipe, software), but it ignores meshes
+given as vertex arrays (it wants mesh files), samples pixels at their centres (TinyRenderer at their
+corners, see `geometry`), returned depth up to 2.5 mm off at 3 m on an oblique wall (TinyRenderer:
+< 0.05 mm; the check is 1 mm), and took 70 ms of CPU per 640x480 frame of the basic scene (36 ms of
+it fixed read-back cost) against TinyRenderer's ~105 ms. The renderer's name is part of every
+frame-cache key, should another one be added.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import logging
-import os
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import pybullet as pb
 
@@ -34,9 +38,7 @@ LIGHT = {
 
 
 def renderer_name() -> str:
-    """'egl' when the user asked for EGL (and its plugin exists), else 'tiny'."""
-    if os.environ.get("SLAMSIM_EGL") == "1" and importlib.util.find_spec("eglRenderer") is not None:
-        return "egl"
+    """The renderer whose pixels a frame cache entry holds."""
     return "tiny"
 
 
@@ -53,20 +55,8 @@ class RgbdRenderer:
         self.intrinsics = intrinsics
         self.near_m, self.far_m = near_m, far_m
         self.client = pb.connect(pb.DIRECT)
-        self._renderer = pb.ER_TINY_RENDERER
-        if renderer_name() == "egl":
-            self._load_egl()
         self.scene: BuiltScene = build_scene(self.client, spec)
         self._projection = gl_projection_matrix(intrinsics, near_m, far_m)
-
-    def _load_egl(self) -> None:
-        spec = importlib.util.find_spec("eglRenderer")
-        filename = spec.origin if spec is not None else None
-        if filename and pb.loadPlugin(filename, "_eglRendererPlugin", physicsClientId=self.client) >= 0:
-            self._renderer = pb.ER_BULLET_HARDWARE_OPENGL
-            log.info("using the EGL renderer")
-        else:
-            log.warning("EGL plugin did not load; using TinyRenderer")
 
     def render(self, world_T_cam: np.ndarray) -> RgbdImage:
         W, H = self.intrinsics.width, self.intrinsics.height
@@ -75,12 +65,12 @@ class RgbdRenderer:
             H,
             viewMatrix=gl_view_matrix(world_T_cam),
             projectionMatrix=self._projection,
-            renderer=self._renderer,
+            renderer=pb.ER_TINY_RENDERER,
             flags=pb.ER_NO_SEGMENTATION_MASK,
             physicsClientId=self.client,
             **LIGHT,
         )
-        rgb = np.ascontiguousarray(np.asarray(rgba, dtype=np.uint8).reshape(H, W, 4)[:, :, :3])
+        rgb = cv2.cvtColor(np.asarray(rgba, dtype=np.uint8).reshape(H, W, 4), cv2.COLOR_RGBA2RGB)
         depth_buf = np.asarray(depth, dtype=np.float32).reshape(H, W)
         return RgbdImage(rgb, linearize_depth(depth_buf, self.near_m, self.far_m))
 

@@ -24,7 +24,7 @@ HEADING_GAIN = 2.0  # [1/s] heading correction while driving
 
 @dataclass(frozen=True)
 class PlanarTrajectory:
-    """Base poses (x, y, yaw) at the frame times, and the index of the waypoint being approached."""
+    """Base poses (x, y, yaw) at the frame times, and how many times the path was completed."""
 
     times_s: np.ndarray  # (N,) from 0
     xy_yaw: np.ndarray  # (N, 3) [m, m, rad]

@@ -13,16 +13,11 @@ from scipy.spatial.transform import Rotation
 from simulator.slam.camera import CameraIntrinsics
 
 EPOCH_S = 1000.0  # timestamp of frame 0
-# Fast lossless PNG settings (measured on rendered frames: ~3x faster than the defaults, similar size).
+# Lossless PNG settings chosen by measurement on rendered 640x480 frames: colour at zlib level 1 with
+# no row filter (~6 ms, ~100 KB, smaller and faster than the defaults); noisy depth is nearly
+# incompressible (level 1 took ~15 ms for 600 -> 430 KB), so it is stored uncompressed (~1.5 ms).
 RGB_PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_NONE]
-DEPTH_PNG_PARAMS = [
-    cv2.IMWRITE_PNG_COMPRESSION,
-    1,
-    cv2.IMWRITE_PNG_FILTER,
-    cv2.IMWRITE_PNG_FILTER_SUB,
-    cv2.IMWRITE_PNG_STRATEGY,
-    cv2.IMWRITE_PNG_STRATEGY_RLE,
-]
+DEPTH_PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 0]
 
 
 def frame_timestamp(index: int, rate_hz: float) -> str:
@@ -40,68 +35,62 @@ def tum_pose_line(timestamp: str, world_T_cam: np.ndarray) -> str:
     return timestamp + " " + " ".join(f"{v:.7f}" for v in vals)
 
 
-class SequenceWriter:
-    """Collects frames into `directory`; `finish()` writes the index files and the camera."""
+def prepare_sequence_dir(directory: Path) -> None:
+    (directory / "rgb").mkdir(parents=True, exist_ok=True)
+    (directory / "depth").mkdir(parents=True, exist_ok=True)
 
-    def __init__(
-        self, directory: Path, intrinsics: CameraIntrinsics, base_T_cam: np.ndarray, title: str
-    ) -> None:
-        self.directory = directory
-        self.intrinsics = intrinsics
-        self.base_T_cam = base_T_cam
-        self.title = title
-        (directory / "rgb").mkdir(parents=True, exist_ok=True)
-        (directory / "depth").mkdir(parents=True, exist_ok=True)
-        self._rgb: list[str] = []
-        self._depth: list[str] = []
-        self._gt: list[str] = []
 
-    def add(self, timestamp: str, rgb: np.ndarray, depth_u16: np.ndarray, world_T_cam: np.ndarray) -> None:
-        """One frame: RGB uint8 (H, W, 3) in RGB order, depth uint16 (H, W), camera-to-world pose."""
-        if depth_u16.dtype != np.uint16:
-            raise TypeError(f"depth must be uint16, got {depth_u16.dtype}")
-        rgb_name, depth_name = f"rgb/{timestamp}.png", f"depth/{timestamp}.png"
-        _imwrite(self.directory / rgb_name, cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), RGB_PNG_PARAMS)
-        _imwrite(self.directory / depth_name, depth_u16, DEPTH_PNG_PARAMS)
-        self._rgb.append(f"{timestamp} {rgb_name}")
-        self._depth.append(f"{timestamp} {depth_name}")
-        self._gt.append(tum_pose_line(timestamp, world_T_cam))
+def write_frame(directory: Path, timestamp: str, rgb: np.ndarray, depth_u16: np.ndarray) -> None:
+    """One frame's images: RGB uint8 (H, W, 3) in RGB order -> rgb/<t>.png, uint16 depth -> depth/<t>.png."""
+    if depth_u16.dtype != np.uint16:
+        raise TypeError(f"depth must be uint16, got {depth_u16.dtype}")
+    _imwrite(directory / "rgb" / f"{timestamp}.png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), RGB_PNG_PARAMS)
+    _imwrite(directory / "depth" / f"{timestamp}.png", depth_u16, DEPTH_PNG_PARAMS)
 
-    def finish(self) -> int:
-        """Write rgb.txt, depth.txt, groundtruth.txt and camera.yaml; returns the frame count."""
-        d, t = self.directory, self.title
-        _write_list(
-            d / "rgb.txt",
-            [f"# color images of {t}", "# file: rendered by slamsim", "# timestamp filename"],
-            self._rgb,
-        )
-        _write_list(
-            d / "depth.txt",
-            [f"# depth maps of {t}", "# file: rendered by slamsim", "# timestamp filename"],
-            self._depth,
-        )
-        _write_list(
-            d / "groundtruth.txt",
-            [
-                f"# ground truth trajectory of {t}",
-                "# camera optical frame (x right, y down, z forward) in the world frame (z up)",
-                "# timestamp tx ty tz qx qy qz qw",
-            ],
-            self._gt,
-        )
-        k = self.intrinsics
-        camera = {
-            "fx": float(k.fx),
-            "fy": float(k.fy),
-            "cx": float(k.cx),
-            "cy": float(k.cy),
-            "width": int(k.width),
-            "height": int(k.height),
-            "depth_factor": float(k.depth_factor),
-            "base_T_cam": [[round(float(v), 12) for v in row] for row in self.base_T_cam],
-        }
-        (d / "camera.yaml").write_text(yaml.safe_dump(camera, sort_keys=False))
-        return len(self._rgb)
+
+def write_index(
+    directory: Path,
+    timestamps: list[str],
+    world_T_cam: np.ndarray,
+    intrinsics: CameraIntrinsics,
+    base_T_cam: np.ndarray,
+    title: str,
+) -> None:
+    """rgb.txt, depth.txt (3 header lines, `timestamp filename`), groundtruth.txt and camera.yaml."""
+    if len(timestamps) != len(world_T_cam):
+        raise ValueError(f"{len(timestamps)} timestamps but {len(world_T_cam)} poses")
+    source = "# file: rendered by slamsim"
+    _write_list(
+        directory / "rgb.txt",
+        [f"# color images of {title}", source, "# timestamp filename"],
+        [f"{t} rgb/{t}.png" for t in timestamps],
+    )
+    _write_list(
+        directory / "depth.txt",
+        [f"# depth maps of {title}", source, "# timestamp filename"],
+        [f"{t} depth/{t}.png" for t in timestamps],
+    )
+    _write_list(
+        directory / "groundtruth.txt",
+        [
+            f"# ground truth trajectory of {title}",
+            "# camera optical frame (x right, y down, z forward) in the world frame (z up)",
+            "# timestamp tx ty tz qx qy qz qw",
+        ],
+        [tum_pose_line(t, pose) for t, pose in zip(timestamps, world_T_cam, strict=True)],
+    )
+    k = intrinsics
+    camera = {
+        "fx": float(k.fx),
+        "fy": float(k.fy),
+        "cx": float(k.cx),
+        "cy": float(k.cy),
+        "width": int(k.width),
+        "height": int(k.height),
+        "depth_factor": float(k.depth_factor),
+        "base_T_cam": [[round(float(v), 12) for v in row] for row in base_T_cam],
+    }
+    (directory / "camera.yaml").write_text(yaml.safe_dump(camera, sort_keys=False))
 
 
 def _imwrite(path: Path, image: np.ndarray, params: list[int]) -> None:

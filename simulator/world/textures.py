@@ -60,9 +60,7 @@ def _write_atomic(path: Path, image: np.ndarray) -> None:
         raise
 
 
-def make_texture(
-    style: TextureStyle, width_px: int, height_px: int, seed: int, px_per_m: float
-) -> np.ndarray:
+def make_texture(style: TextureStyle, width_px: int, height_px: int, seed: int, px_per_m: float) -> np.ndarray:
     """A BGR uint8 image of the given size; same arguments, same pixels."""
     rng = component_rng(seed, "texture", style.value, width_px, height_px)
     h, w = height_px, width_px
@@ -132,10 +130,7 @@ def _scatter(
             cv2.ellipse(img, (cx, cy), (max(1, sx // 2), max(1, sy // 2)), angle, 0, 360, colour, -1)
         else:
             pts = np.array(
-                [
-                    [cx + int(rng.integers(-sx, sx + 1)), cy + int(rng.integers(-sy, sy + 1))]
-                    for _ in range(3)
-                ],
+                [[cx + int(rng.integers(-sx, sx + 1)), cy + int(rng.integers(-sy, sy + 1))] for _ in range(3)],
                 dtype=np.int32,
             )
             cv2.fillPoly(img, [pts], colour)

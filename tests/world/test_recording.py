@@ -171,3 +171,34 @@ def test_out_dir_gets_links(scene_file, tmp_path):
         link = tmp_path / "out" / f"agent{s.agent_id}"
         assert link.is_symlink() and link.resolve() == s.path.resolve()
     record_world(world, duration_s=0.3, seed=8, out_dir=tmp_path / "out", progress=False, processes=1)
+
+
+def test_size_only_verification_and_stale_staging(scene_file):
+    world = tiny_world(scene_file)
+    seq = record_world(world, duration_s=0.3, seed=8, progress=False, processes=1)[0]
+    _corrupt_png_bytes(seq.path)
+    cache.verify_entry(seq.path, seq.cache_key, checksums=False)  # same size: only checksums see it
+    with pytest.raises(cache.CacheError, match="checksum mismatch"):
+        cache.verify_entry(seq.path, seq.cache_key)
+    (seq.path / "rgb" / "1000.000000.png").unlink()
+    with pytest.raises(cache.CacheError, match=r"missing rgb/1000\.000000\.png"):
+        cache.verify_entry(seq.path, seq.cache_key, checksums=False)
+    dead = cache.frames_root() / f".staging-{seq.cache_key}-999999999-abc"  # no such pid
+    live = cache.staging_dir(seq.cache_key)  # ours: kept
+    dead.mkdir()
+    record_world(world, duration_s=0.3, seed=8, progress=False, processes=1, verify_checksums=False)
+    assert not dead.exists() and live.exists()
+    live.rmdir()
+
+
+def test_agents_split_into_chunks_match_in_process(scene_file, tmp_path, monkeypatch):
+    """3 agents on 2 processes: every agent is rendered in 2 chunks, the files are the same."""
+    base = tiny_world(scene_file)
+    robots = [*base.robots, base.robots[0].model_copy(update={"waypoints_m": [(0.0, -3.0), (0.0, 3.0)]})]
+    world = base.model_copy(update={"robots": robots})
+    monkeypatch.setenv("SLAMSIM_CACHE", str(tmp_path / "serial"))
+    expected = [digest(s.path) for s in record_world(world, duration_s=0.5, seed=6, progress=False, processes=1)]
+    monkeypatch.setenv("SLAMSIM_CACHE", str(tmp_path / "chunked"))
+    chunked = record_world(world, duration_s=0.5, seed=6, progress=True, processes=2)
+    assert [digest(s.path) for s in chunked] == expected
+    assert len(expected[2]) == 2 * 5 + 5  # 5 frames x (rgb, depth) + 4 index files + manifest
