@@ -4,6 +4,8 @@
 name: extended_2agents
 duration_s: 240.0
 seed: 1
+source: world
+drain_s: 30.0
 world:
   scene: extended
   camera: {width: 640, height: 480, rate_hz: 10.0, mount: {height_m: 0.45, pitch_deg: 5.0}}
@@ -18,3 +20,13 @@ world:
       waypoints_m: [[9.25, 22.0], [9.25, 0.0], [-9.25, 0.0], [-9.25, 22.0], [9.25, 22.0]]
       speed_mps: 0.45
       turn_rate_dps: 30.0
+link:
+  uplink: {bandwidth_mbps: 100, delay_ms: 0.25}
+  downlink: {delay_ms: 0.06}
+  agents_per_cell: 2  # one relay to the cloud, shared by all agents (the paper's setup)
+protocol: {ack_timeout_ms: 1000, window: 4, budget_mb: 256, policy: drop_oldest}
+edge: {cores: 2, speed: 1.0}
+cloud: {cores: 8, speed: 1.0}
+memory: {base_mb: 120}
+frontend: {kf_translation_m: 0.16}  # ~1.9 keyframes/s at 0.35 m/s, the paper's baseline rate
+backend: {max_range_m: 7.0, z_min_m: 0.1}  # corridor walls are seen obliquely, up to ~7 m ahead

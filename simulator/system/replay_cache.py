@@ -219,3 +219,30 @@ def frontend_replay(
         shutil.rmtree(staging, ignore_errors=True)
         raise
     return _load(entry, sequence_dir, agent_id)
+
+
+def _build_one(args: tuple[Path, FrontendConfig, int]) -> None:
+    frontend_replay(*args)
+
+
+def frontend_replays(sequence_dirs: list[Path], config: FrontendConfig) -> list[FrontendReplay]:
+    """One replay per agent; missing entries are built in parallel processes (one per core), except
+    inside a daemonic worker (a sweep's pool or Dask), which builds them in turn."""
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    missing = [
+        (Path(d), config, agent)
+        for agent, d in enumerate(sequence_dirs)
+        if not (cache_dir() / "frontend" / replay_key(Path(d), config, agent)).exists()
+    ]
+    workers = min(len(missing), os.cpu_count() or 1)
+    if workers > 1 and not multiprocessing.current_process().daemon:
+        try:
+            with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+                list(pool.map(_build_one, missing))
+        except BrokenProcessPool:  # e.g. a script without an `if __name__ == "__main__":` guard
+            log.warning("parallel frontend replay failed; building the replays in this process")
+    return [frontend_replay(Path(d), config, agent) for agent, d in enumerate(sequence_dirs)]

@@ -23,7 +23,7 @@ from simulator.system.cost_model import load_cost_model
 from simulator.system.edge_agent import EdgeAgent
 from simulator.system.fabric import EdgeMemory, NetworkFabric
 from simulator.system.link_only import SimOutcome
-from simulator.system.replay_cache import FrontendReplay, frontend_replay
+from simulator.system.replay_cache import FrontendReplay, frontend_replays
 from simulator.system.slam_outputs import write_outputs
 from simulator.system.synthetic_source import BYTES_PER_MB
 from simulator.world.tum import TumSequence
@@ -160,7 +160,7 @@ class SlamRun:
 def run_slam_system(scenario: "Scenario", base_dir: Path | None = None, work_dir: Path | None = None) -> SimOutcome:
     started = time.perf_counter()
     dirs = sequence_dirs(scenario, base_dir)
-    replays = [frontend_replay(d, scenario.frontend, agent) for agent, d in enumerate(dirs)]
+    replays = frontend_replays(dirs, scenario.frontend)
     vocabulary = run_vocabulary(scenario, dirs)
     run = SlamRun(scenario, replays, vocabulary)
     end_s = run.run()
