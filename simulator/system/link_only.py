@@ -1,6 +1,9 @@
 """Link-only runs: synthetic keyframes through the real links and protocol, no SLAM."""
 
+import gc
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -11,6 +14,20 @@ from simulator.rng import component_rng
 from simulator.system.config import CloudConfig, MemoryConfig, OutputConfig, SyntheticSourceConfig
 from simulator.system.fabric import EdgeMemory, NetworkFabric
 from simulator.system.synthetic_source import BYTES_PER_MB, SyntheticSource
+
+
+@contextmanager
+def cyclic_gc_paused() -> Iterator[None]:
+    """Pause Python's cyclic garbage collector while the event loop runs: a fleet run allocates
+    millions of short-lived, acyclic objects (events, tuples, records), and the collector's passes
+    over the growing set of live records cost ~20 % of the run. Reference counting still frees them."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
 
 
 @dataclass
@@ -63,7 +80,8 @@ def run_link_only(
         SyntheticSource(env, source, uploader, rng, duration_s)
     env.process(fabric.sample_links(output.timeseries_interval_s))
     done = env.process(fabric.drained(duration_s, horizon))
-    env.run(until=done)
+    with cyclic_gc_paused():
+        env.run(until=done)
     return SimOutcome(
         fabric=fabric,
         end_s=env.now,
