@@ -2,11 +2,15 @@
 
 from enum import StrEnum
 from pathlib import Path
-from typing import Literal
+from typing import Literal, Protocol
 
 from pydantic import Field
 
 from simulator.config_types import NonNegativeFloat, PositiveFloat, PositiveInt, StrictModel
+from simulator.net.config import NetworkConfig, ProtocolConfig
+from simulator.slam.backend_config import BackendConfig
+from simulator.slam.frontend_config import FrontendConfig
+from simulator.world.config import WorldConfig
 
 
 class SyntheticSourceConfig(StrictModel):
@@ -64,3 +68,30 @@ class TumSourceConfig(StrictModel):
 class OutputConfig(StrictModel):
     timeseries_interval_s: PositiveFloat = 1.0  # link state sampling (Q_t is recorded at every change)
     write_messages: bool = True
+
+
+class SystemSpec(Protocol):
+    """What the system layer reads of a scenario (the experiment layer's `Scenario` satisfies it)."""
+
+    name: str
+    seed: int
+    duration_s: float
+    drain_s: float
+    mode: Mode
+    timing: Timing
+    calibration: Path | None
+    edge: EdgeConfig
+    cloud: CloudConfig
+    memory: MemoryConfig
+    output: OutputConfig
+    link: NetworkConfig
+    protocol: ProtocolConfig
+    frontend: FrontendConfig
+    backend: BackendConfig
+    world: WorldConfig | None
+    tum: TumSourceConfig | None
+
+    @property
+    def source(self) -> str:
+        """synthetic | world | tum (a str enum in the scenario)."""
+        ...

@@ -5,7 +5,7 @@ import logging
 import time
 from collections.abc import Callable, Generator
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import cv2
 import simpy
@@ -18,7 +18,7 @@ from simulator.slam.backend import CloudBackend, ProcessReport
 from simulator.slam.vocabulary import Vocabulary, configured_vocabulary, train_from_images
 from simulator.system.cloud_server import BackendHost
 from simulator.system.compute import Processor
-from simulator.system.config import Mode
+from simulator.system.config import Mode, SystemSpec
 from simulator.system.cost_model import load_cost_model
 from simulator.system.edge_agent import EdgeAgent
 from simulator.system.fabric import EdgeMemory, NetworkFabric
@@ -28,16 +28,13 @@ from simulator.system.slam_outputs import write_outputs
 from simulator.system.synthetic_source import BYTES_PER_MB
 from simulator.world.tum import TumSequence
 
-if TYPE_CHECKING:
-    from simulator.experiment.scenario import Scenario
-
 log = logging.getLogger(__name__)
 
 MONITOR_INTERVAL_S = 0.5  # how often the end-of-run monitor looks at queues and the backend
 VOCABULARY_FRAME_STRIDE = 10  # train the default vocabulary on every 10th frame of the run's sequences
 
 
-def sequence_dirs(scenario: "Scenario", base_dir: Path | None) -> list[Path]:
+def sequence_dirs(scenario: SystemSpec, base_dir: Path | None) -> list[Path]:
     if scenario.tum is not None and scenario.source == "tum":
         return [Path(p) for p in scenario.tum.sequences]
     if scenario.world is None:
@@ -48,7 +45,7 @@ def sequence_dirs(scenario: "Scenario", base_dir: Path | None) -> list[Path]:
     return [r.path for r in sorted(recorded, key=lambda r: r.agent_id)]
 
 
-def run_vocabulary(scenario: "Scenario", dirs: list[Path]) -> Vocabulary:
+def run_vocabulary(scenario: SystemSpec, dirs: list[Path]) -> Vocabulary:
     source = scenario.backend.vocabulary
     if source.dbow2_path is not None or source.trained_path is not None:
         return configured_vocabulary(source.dbow2_path, source.trained_path)
@@ -63,7 +60,7 @@ def run_vocabulary(scenario: "Scenario", dirs: list[Path]) -> Vocabulary:
 
 
 class SlamRun:
-    def __init__(self, scenario: "Scenario", replays: list[FrontendReplay], vocabulary: Vocabulary) -> None:
+    def __init__(self, scenario: SystemSpec, replays: list[FrontendReplay], vocabulary: Vocabulary) -> None:
         self.scenario = scenario
         self.replays = replays
         self.env = env = simpy.Environment()
@@ -157,7 +154,7 @@ class SlamRun:
         return env.now
 
 
-def run_slam_system(scenario: "Scenario", base_dir: Path | None = None, work_dir: Path | None = None) -> SimOutcome:
+def run_slam_system(scenario: SystemSpec, base_dir: Path | None = None, work_dir: Path | None = None) -> SimOutcome:
     started = time.perf_counter()
     dirs = sequence_dirs(scenario, base_dir)
     replays = frontend_replays(dirs, scenario.frontend)
