@@ -26,6 +26,9 @@ checks:
   - name: shared_cell_4agents_20mbps
     scenario: ../link/baseline_2agents.yaml
     overrides: {agents: 4, link.agents_per_cell: 2, link.uplink.bandwidth_mbps: 20}
+  - name: adaptive_timeout_loss_10pct_delay_300ms
+    scenario: ../link/baseline_2agents.yaml
+    overrides: {protocol.ack_timeout_mode: adaptive, link.uplink.delay_ms: 300, link.uplink.loss: {model: bernoulli, rate: 0.1}}
   - name: fleet_100agents
     scenario: ../link/fleet_100agents.yaml
     overrides: {duration_s: 30}

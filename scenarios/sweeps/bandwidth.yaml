@@ -5,6 +5,6 @@
 name: bandwidth
 experiment: bandwidth
 base: ../basic_2agents.yaml
-set: {duration_s: 60, drain_s: 2, link.agents_per_cell: 2}
+set: {source: world, duration_s: 60, drain_s: 2, link.agents_per_cell: 2}
 axes:
   link.uplink.bandwidth_mbps: [100, 50, 30, 20, 15, 10, 5, 2, 1, 0.5, 0.25]

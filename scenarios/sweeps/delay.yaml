@@ -2,6 +2,6 @@
 name: delay
 experiment: delay
 base: ../basic_2agents.yaml
-set: {duration_s: 60}
+set: {source: world, duration_s: 60}
 axes:
   link.uplink.delay_ms: [100, 300, 600, 1000]

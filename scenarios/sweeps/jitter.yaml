@@ -2,6 +2,6 @@
 name: jitter
 experiment: jitter
 base: ../basic_2agents.yaml
-set: {duration_s: 60, link.uplink.delay_ms: 300}
+set: {source: world, duration_s: 60, link.uplink.delay_ms: 300}
 axes:
   link.uplink.jitter_ms: [100, 200, 400, 600]

@@ -2,6 +2,6 @@
 name: loss
 experiment: loss
 base: ../basic_2agents.yaml
-set: {duration_s: 60, link.uplink.loss.model: bernoulli}
+set: {source: world, duration_s: 60, link.uplink.loss.model: bernoulli}
 axes:
   link.uplink.loss.rate: {name: loss_pct, values: [0.0, 0.02, 0.05, 0.10, 0.20], labels: [0, 2, 5, 10, 20]}

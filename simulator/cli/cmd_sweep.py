@@ -59,7 +59,7 @@ def main(args: argparse.Namespace) -> int:
 
         def on_done(outcome: PointOutcome) -> None:
             counts["failed" if outcome.status == "failed" else "done"] += 1
-            progress.update(task_id, advance=1, **counts)
+            progress.update(task_id, advance=1, done=counts["done"], failed=counts["failed"])
 
         result = run_sweep(sweep, jobs=args.jobs, cluster=args.cluster, out_dir=args.out,
                            on_start=on_start, on_done=on_done)

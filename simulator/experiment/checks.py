@@ -8,7 +8,7 @@ For each listed scenario the check runs it and asserts, per agent (the maximum o
        max over agents of keyframes_generated / duration_s (the scenario does not state it);
   T_out the longest outage: the longest interval covered by the union of uplink and downlink windows;
   T_ack the retransmission timeout in force when the outage ends: `max_timeout_ms` if the scenario has
-       outages or loss (the timeout has backed off), else `ack_timeout_ms`;
+       outages or loss (the timeout has backed off) or an adaptive timeout, else `ack_timeout_ms`;
   RTT  uplink delay + jitter + one keyframe's transmission time behind its cell mates
        (agents_per_cell x size x 8 / bandwidth) + downlink delay + jitter + the ACK's transmission time;
   W    the protocol window (keyframes sent and not yet acknowledged).
@@ -33,7 +33,7 @@ from simulator.errors import ConfigError
 from simulator.experiment.config_errors import format_validation_error
 from simulator.experiment.runner import run_scenario
 from simulator.experiment.scenario import Scenario, SourceKind, load_scenario, read_yaml_mapping
-from simulator.net.config import GilbertElliottLoss, LinkConfig, NoLoss
+from simulator.net.config import GilbertElliottLoss, LinkConfig, NoLoss, TimeoutMode
 
 log = logging.getLogger(__name__)
 BYTES_PER_MB = 1_000_000
@@ -143,7 +143,8 @@ def _static_parts(scenario: Scenario, where: str) -> tuple[float, float, float]:
     outage = longest_outage_s([up, down])
     lossy = any(not isinstance(link.loss, NoLoss) and not _zero_loss(link) for link in (up, down))
     protocol = scenario.protocol
-    t_ack = (protocol.max_timeout_ms if outage > 0 or lossy else protocol.ack_timeout_ms) / 1000.0
+    adaptive = protocol.ack_timeout_mode is not TimeoutMode.FIXED  # the RTO may grow up to max_timeout_ms
+    t_ack = (protocol.max_timeout_ms if outage > 0 or lossy or adaptive else protocol.ack_timeout_ms) / 1000.0
     rtt = (up.delay_ms + up.jitter_ms + down.delay_ms + down.jitter_ms) / 1000.0
     rtt += _tx_s(protocol.ack_size_bytes, down)
     return outage, t_ack, rtt

@@ -4,7 +4,8 @@ distributed cluster (`cluster=ADDRESS`, or `"local"` for a `distributed.LocalClu
 Every point is a `PointTask` (a picklable mapping of the resolved scenario and its folder) run by
 the top-level `execute_point`, which never raises: an exception becomes an `error.json` in the
 point's folder and a `failed` outcome, so one bad point does not stop the sweep. Results do not
-depend on the executor or the completion order (each run is seeded by its own config).
+depend on the executor or the completion order (each run is seeded by its own config). With more
+than one worker the first point runs alone first, to fill the caches the others share.
 """
 
 import logging
@@ -24,6 +25,7 @@ from simulator.experiment.store import write_json_atomically
 log = logging.getLogger(__name__)
 
 LOCAL_CLUSTER = "local"
+CONNECT_TIMEOUT_S = 20.0  # how long to wait for a remote scheduler
 
 
 @dataclass(frozen=True)
@@ -88,15 +90,22 @@ def run_process_pool(tasks: list[PointTask], jobs: int, on_done: OnDone | None =
     outcomes: list[PointOutcome] = []
     context = multiprocessing.get_context("forkserver")
     with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
-        futures: dict[Future[PointOutcome], PointTask] = {pool.submit(execute_point, t): t for t in tasks}
-        for future in as_completed(futures):
-            task = futures[future]
-            try:
-                outcome = future.result()
-            except BrokenProcessPool as exc:
-                outcome = PointOutcome(task.index, "failed", error=f"worker process died: {exc}")
-            _report(outcome, outcomes, on_done)
+        for batch in warm_first(tasks):
+            futures: dict[Future[PointOutcome], PointTask] = {pool.submit(execute_point, t): t for t in batch}
+            for future in as_completed(futures):
+                task = futures[future]
+                try:
+                    outcome = future.result()
+                except BrokenProcessPool as exc:
+                    outcome = PointOutcome(task.index, "failed", error=f"worker process died: {exc}")
+                _report(outcome, outcomes, on_done)
     return outcomes
+
+
+def warm_first(tasks: list[PointTask]) -> list[list[PointTask]]:
+    """The first point alone, then the rest: the first run fills the caches every point shares
+    (rendered frames, the frontend's keyframe replay), so parallel workers do not all compute them."""
+    return [tasks[:1], tasks[1:]] if len(tasks) > 1 else [tasks]
 
 
 def run_dask(tasks: list[PointTask], address: str, jobs: int, on_done: OnDone | None = None) -> list[PointOutcome]:
@@ -114,20 +123,21 @@ def run_dask(tasks: list[PointTask], address: str, jobs: int, on_done: OnDone | 
         client = Client(cluster)
     else:
         try:
-            client = Client(address, timeout=30)
+            client = Client(address, timeout=CONNECT_TIMEOUT_S)
         except OSError as exc:
             raise SlamsimError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
     outcomes: list[PointOutcome] = []
     try:
-        futures = {client.submit(execute_point, t, pure=False, key=f"point-{t.index}-{Path(t.run_dir).name}"): t
-                   for t in tasks}
-        for future in dask_as_completed(list(futures)):
-            task = futures[future]
-            try:
-                outcome = future.result()
-            except Exception as exc:  # a worker died or the scheduler lost the task
-                outcome = PointOutcome(task.index, "failed", error=f"dask: {type(exc).__name__}: {exc}")
-            _report(outcome, outcomes, on_done)
+        for batch in warm_first(tasks):
+            futures = {client.submit(execute_point, t, pure=False, key=f"point-{t.index}-{Path(t.run_dir).name}"): t
+                       for t in batch}
+            for future in dask_as_completed(list(futures)):
+                task = futures[future]
+                try:
+                    outcome = future.result()
+                except Exception as exc:  # a worker died or the scheduler lost the task
+                    outcome = PointOutcome(task.index, "failed", error=f"dask: {type(exc).__name__}: {exc}")
+                _report(outcome, outcomes, on_done)
     finally:
         client.close()
         if cluster is not None:

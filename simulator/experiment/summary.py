@@ -22,9 +22,12 @@ CORE_METRICS = (
 LATENCY_KEYS = ("mean", "p50", "p99", "max")
 OPTIONAL_METRICS = (
     "ape_rmse_cloud_m", "ape_rmse_edge_m", "rpe_rmse_cloud_m", "rpe_rmse_edge_m", "loops_intra", "loops_inter",
-    "keyframes_processed", "tracking_ms_median", "tracking_ms_mean", "total_runtime_s", "runtime_total_s",
+    "loops_rejected", "keyframes_processed", "tracking_ms_median", "tracking_ms_mean", "runtime_s",
 )
-AGENT_METRICS = ("keyframes_generated", "cloud_input_kf_ratio", "q_max", "ape_rmse_cloud_m", "ape_rmse_edge_m")
+AGENT_METRICS = (
+    "keyframes_generated", "keyframes_processed", "cloud_input_kf_ratio", "q_max", "ape_rmse_cloud_m",
+    "ape_rmse_edge_m",
+)
 
 
 def _finite(value: Any) -> Any:

@@ -39,6 +39,11 @@ from simulator.experiment.scenario import (
 from simulator.rng import derived_seed
 
 SCENARIO_AXIS = "scenario"
+SCENARIO_AXIS_NAME = "scenario_file"  # its summary column ("scenario" holds the scenario's name)
+RESERVED_NAMES = frozenset({
+    "sweep", "experiment", "point", "repeat", "scenario", "source", "seed", "config_hash", "run_dir", "status",
+    "failure_cause", "error", "wall_time_s",
+})
 
 
 class Experiment(StrEnum):
@@ -166,7 +171,8 @@ def _label(value: Any) -> Any:
     return json.dumps(value, sort_keys=True)
 
 
-def _axes(spec: SweepFile, sweep_dir: Path) -> list[Axis]:
+def _axes(spec: SweepFile, source_file: Path) -> list[Axis]:
+    sweep_dir = source_file.parent
     axes = []
     for path, raw_axis in spec.axes.items():
         axis = _spec(raw_axis)
@@ -176,10 +182,15 @@ def _axes(spec: SweepFile, sweep_dir: Path) -> list[Axis]:
             values = [str((sweep_dir / str(v)).resolve()) for v in values]
             default_labels = [Path(str(v)).stem for v in axis.values]
         labels = list(axis.labels) if axis.labels is not None else default_labels
-        axes.append(Axis(path, axis.name or path.split(".")[-1], tuple(values), tuple(labels)))
+        name = axis.name or (SCENARIO_AXIS_NAME if path == SCENARIO_AXIS else path.split(".")[-1])
+        if name in RESERVED_NAMES:
+            raise ConfigError(
+                f"{source_file}: axes.{path}: axis name '{name}' is a summary column, give another 'name'"
+            )
+        axes.append(Axis(path, name, tuple(values), tuple(labels)))
     names = [a.name for a in axes]
     if len(set(names)) != len(names):
-        raise ConfigError(f"axis names repeat: {names} (give the axes distinct 'name's)")
+        raise ConfigError(f"{source_file}: axes: names repeat: {names} (give the axes distinct 'name's)")
     return axes
 
 
@@ -204,7 +215,7 @@ def load_sweep(path: str | Path) -> Sweep:
 
 def expand_sweep(spec: SweepFile, source_file: Path) -> Sweep:
     sweep_dir = source_file.parent
-    axes = _axes(spec, sweep_dir)
+    axes = _axes(spec, source_file)
     points: list[SweepPoint] = []
     for combo in _combinations(axes, spec.mode):
         overrides = dict(spec.set)

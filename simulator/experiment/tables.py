@@ -34,7 +34,7 @@ PAPER_TABLE_5 = [
 ]
 # Table 6: (mode, maximum number of keyframes, status, failure cause).
 PAPER_TABLE_6 = [("local", 1067, "crashed", "out of memory"), ("cloud_edge", 2511, "completed", None)]
-RUNTIME_KEYS = ("total_runtime_s", "runtime_total_s")
+RUNTIME_KEYS = ("runtime_s", "total_runtime_s")
 
 
 def markdown(frame: pd.DataFrame, digits: int = 3) -> str:
@@ -73,7 +73,8 @@ def table_1(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRef]
     for sweep in of_experiment(sweeps, "runtime"):
         for _, row in sweep.done.iterrows():
             median, mean = _value(row, "tracking_ms_median"), _value(row, "tracking_ms_mean")
-            ours.append(("ours", str(row["scenario"]), str(row.get("mode", row.get(sweep.x, "-"))),
+            sequence = row["sequence"] if "sequence" in row and _value(row, "sequence") else row["scenario"]
+            ours.append(("ours", str(sequence), str(row.get("mode", row.get(sweep.x, "-"))),
                          _first(row, RUNTIME_KEYS), None if median is None else median / 1000,
                          None if mean is None else mean / 1000))
     columns = ["source", "sequence", "mode", "total_runtime_s", "median_tracking_s", "mean_tracking_s"]
@@ -109,7 +110,8 @@ def table_5(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRef]
     ours_frame = pd.DataFrame(ours, columns=columns)
     paper = pd.DataFrame([("paper", *r) for r in PAPER_TABLE_5], columns=columns)
     text = "# Table 5: per-agent cloud APE RMSE by scene and number of agents\n\n"
-    text += "Overall = root mean square of the per-agent RMSE values (as in the paper).\n\n## Ours beside the paper's\n\n"
+    text += "Overall = root mean square of the per-agent RMSE values (as in the paper).\n\n"
+    text += "## Ours beside the paper's\n\n"
     if ours_frame.empty or ours_frame["overall_m"].isna().all():
         text += "_n/a: no agents_scene results with APE yet (link-only results carry none)._\n\n"
         notes.add("Table 5: no agents_scene results with APE; paper values only")
@@ -146,5 +148,6 @@ def table_6(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRef]
         text += markdown(ours_frame.drop(columns="source"), 1)
     text += "\n## Paper\n\n" + markdown(paper.drop(columns=["source", "run", "q_max", "m_edge_max_mb"]))
     md, _ = _write(pd.concat([ours_frame, paper], ignore_index=True), text, out, "table6_stress")
-    return [FigureRef("table6", md, "Table 6: keyframes reached, status and failure cause, local vs cloud-edge "
-                                    "(paper: local crashes out of memory at 1,067, cloud-edge completes 2,511)", "table")]
+    caption = ("Table 6: keyframes reached, status and failure cause, local vs cloud-edge "
+               "(paper: local crashes out of memory at 1,067, cloud-edge completes 2,511)")
+    return [FigureRef("table6", md, caption, "table")]

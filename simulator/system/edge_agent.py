@@ -42,7 +42,8 @@ class EdgeAgent:
         self.t0 = float(replay.timestamps_s[0])
         last = int(np.searchsorted(replay.timestamps_s - self.t0, duration_s, side="left"))
         self.n_frames = min(replay.n_frames, max(last, 1))
-        self.tracking_latency_s: list[float] = []  # frame arrival to tracked (waiting for a core included)
+        self.tracking_s: list[float] = []  # per frame: start to end of tracking (sharing cores included)
+        self.frame_latency_s: list[float] = []  # per frame: image acquisition to tracked (a backlog included)
         self.frames_done = 0
         self.keyframes_made = 0
         self.done_s: float | None = None
@@ -60,8 +61,9 @@ class EdgeAgent:
             t_frame = float(replay.timestamps_s[i]) - self.t0
             if env.now < t_frame:
                 yield env.timeout(t_frame - env.now)
-            yield from self.processor.run(self._track_seconds(i), TRACKING_PRIORITY)
-            self.tracking_latency_s.append(env.now - t_frame)
+            elapsed = yield from self.processor.run(self._track_seconds(i), TRACKING_PRIORITY)
+            self.tracking_s.append(elapsed)
+            self.frame_latency_s.append(env.now - t_frame)
             self.frames_done += 1
             self.memory.window_bytes = int(replay.window_bytes[i])
             self.memory_changed(self.agent)

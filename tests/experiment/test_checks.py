@@ -17,7 +17,7 @@ def test_ci_checks_pass_through_the_library():
     report = run_checks(load_checks(CI))
     assert report.ok, report.violations
     rows = {r.name: r for r in report.rows}
-    assert len(rows) == 9
+    assert len(rows) == 10
     assert (rows["baseline"].q_max, rows["baseline"].q_bound) == (1, 6)
     assert (rows["outage_60s"].q_max, rows["outage_60s"].q_bound) == (114, 134)  # 1.9 Hz x 60 s piles up
     assert rows["outage_60s"].generated == rows["outage_60s"].acked == 456
@@ -27,7 +27,7 @@ def test_ci_checks_pass_through_the_library():
 def test_ci_checks_pass_through_the_cli(capsys):
     assert main(["check", str(CI)]) == 0
     out = capsys.readouterr().out
-    assert "9 passed, 0 failed" in out and "outage_60s" in out
+    assert "10 passed, 0 failed" in out and "outage_60s" in out
 
 
 def write_checks(tmp_path, body):

@@ -74,6 +74,7 @@ axes: {link.uplink.bandwidth_mbps: [10, 20], link.uplink.delay_ms: [5, 6]}
     ("name: x\nbase: BASELINE\naxes: {link.uplink.delay_ms: {values: [1, 2], labels: [a]}}\n",
      r"s.yaml: axes.link.uplink.delay_ms.*has 1 labels for 2 values"),
     ("name: x\nbase: BASELINE\nexperiment: bandwith\n", r"s.yaml: experiment must be one of"),
+    ("name: x\nbase: BASELINE\naxes: {a.seed: [1]}\n", r"s.yaml: axes.a.seed: axis name 'seed' is a summary column"),
 ])
 def test_sweep_file_errors_name_the_file_and_key(tmp_path, text, message):
     with pytest.raises(ConfigError, match=message):
@@ -85,13 +86,15 @@ def test_scenario_axis_takes_base_files(tmp_path):
     other.write_text(BASELINE.read_text().replace("name: link_baseline_2agents", "name: other") + "\n")
     path = write(tmp_path, "name: s\naxes: {scenario: [BASELINE, other.yaml]}\nset: {duration_s: 5}\n")
     sweep = load_sweep(path)
-    assert [p.axis_values for p in sweep.points] == [{"scenario": "baseline_2agents"}, {"scenario": "other"}]
+    assert [p.axis_values for p in sweep.points] == [{"scenario_file": "baseline_2agents"}, {"scenario_file": "other"}]
     assert [p.scenario_name for p in sweep.points] == ["link_baseline_2agents", "other"]
 
 
-def test_every_shipped_link_sweep_expands_and_slam_sweeps_use_the_paper_grids():
-    for path in sorted(SWEEPS.glob("link_*.yaml")):
-        assert load_sweep(path).points, path
+def test_every_shipped_sweep_expands_and_slam_sweeps_use_the_paper_grids():
+    sources = {path.stem: {p.source for p in load_sweep(path).points} for path in sorted(SWEEPS.glob("*.yaml"))}
+    assert all(v == {"synthetic"} for k, v in sources.items() if k.startswith("link_")), sources
+    assert all(v == {"world"} for k, v in sources.items() if not k.startswith("link_") and k != "runtime"), sources
+    assert sources["runtime"] == {"tum"}
     import yaml
 
     grids = {name: yaml.safe_load((SWEEPS / f"{name}.yaml").read_text())["axes"] for name in

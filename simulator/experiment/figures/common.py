@@ -121,7 +121,9 @@ def series(sweep: SweepData, column: str) -> tuple[np.ndarray, np.ndarray, np.nd
     return np.asarray(xs), np.asarray(means), np.asarray(stds)
 
 
-def plot_series(ax: Axes, sweeps: list[SweepData], column: str, ylabel: str, *, scale: float = 1.0) -> bool:
+def plot_series(
+    ax: Axes, sweeps: list[SweepData], column: str, ylabel: str, *, scale: float = 1.0, suffix: str = ""
+) -> bool:
     """One line per sweep of `column` against its first axis; False (and nothing drawn) when no sweep
     has values."""
     drawn = False
@@ -132,10 +134,12 @@ def plot_series(ax: Axes, sweeps: list[SweepData], column: str, ylabel: str, *, 
         numeric = all(isinstance(v, int | float | np.number) for v in x)
         positions = x.astype(float) if numeric else np.arange(x.size, dtype=float)
         ax.errorbar(positions, mean * scale, yerr=(std * scale) if std.any() else None, marker="o", ms=4,
-                    capsize=3, label=sweep.label())
+                    capsize=3, label=sweep.label() + suffix)
         if not numeric:
             ax.set_xticks(positions, [str(v) for v in x])
         drawn = True
+    if drawn and len(sweeps) > 1:
+        ax.legend(fontsize=7)
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
     return drawn

@@ -47,7 +47,8 @@ def figure_12(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRe
     maps = [(t.replace("loop_closure = False", "loop closure off").replace("loop_closure = True", "loop closure on"),
              p) for t, p in maps]
     path = _grid(maps, out / "fig12_loop_closure_maps.png", "Fig. 12: fused map without / with loop closure")
-    return [FigureRef("fig12", path, "Fig. 12: fused occupancy maps with loop closure disabled and enabled, side by side")]
+    caption = "Fig. 12: fused occupancy maps with loop closure disabled and enabled, side by side"
+    return [FigureRef("fig12", path, caption)]
 
 
 def scene_maps(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRef]:

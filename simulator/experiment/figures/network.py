@@ -103,10 +103,11 @@ def figure_9(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRef
         plot_ape(axes[0, col], chosen, xlabel, f"cloud APE RMSE ({name})")
         plot_ratio(axes[1, col], chosen, xlabel, f"cloud / input keyframes ({name})")
         ax = axes[2, col]
-        plot_series(ax, chosen, "upload_latency_p50_s", "upload-to-ACK latency [s]")
-        plot_series(ax, chosen, "upload_latency_p99_s", "upload-to-ACK latency [s]")
+        plot_series(ax, chosen, "upload_latency_p50_s", "upload-to-ACK latency [s]", suffix=" p50")
+        plot_series(ax, chosen, "upload_latency_p99_s", "upload-to-ACK latency [s]", suffix=" p99")
         ax.set_xlabel(xlabel)
-        ax.set_title(f"latency p50 (first line) and p99 ({name})")
+        ax.set_title(f"upload-to-ACK latency ({name})")
+        ax.legend(fontsize=8)
     fig.suptitle("Fig. 9: transmission delay and jitter")
     caption = ("Fig. 9: cloud APE RMSE, cloud/input keyframe ratio and upload latency under fixed delay "
                "100-1000 ms and jitter 300 +/- 100-600 ms (paper: APE at a similar level, no keyframe lost)")
