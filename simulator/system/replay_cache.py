@@ -7,6 +7,7 @@ encoded keyframe packets. It is content-addressed, staged and sealed by the same
 frame cache, verified before use, and rebuilt if anything is missing or altered.
 """
 
+import fcntl
 import hashlib
 import json
 import logging
@@ -198,6 +199,16 @@ def frontend_replay(
     sequence_dir = Path(sequence_dir)
     key = replay_key(sequence_dir, config, agent_id) + ("" if max_frames is None else f"-n{max_frames}")
     entry = cache_dir() / "frontend" / key
+    entry.parent.mkdir(parents=True, exist_ok=True)
+    # One builder per entry across processes (sweep workers): the others wait and reuse its result.
+    with (entry.parent / f".{key}.lock").open("w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        return _load_or_build(entry, key, sequence_dir, config, agent_id, max_frames)
+
+
+def _load_or_build(
+    entry: Path, key: str, sequence_dir: Path, config: FrontendConfig, agent_id: int, max_frames: int | None
+) -> FrontendReplay:
     if entry.exists():
         try:
             verify_entry(entry, key)
