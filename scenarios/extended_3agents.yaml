@@ -2,7 +2,7 @@
 # an agent circling the perimeter corridors counter-clockwise: it drives the south corridor and the
 # southern halves of the east and west corridors the way agent 0 does, agent 1's corridors the other way.
 name: extended_3agents
-duration_s: 240.0
+duration_s: 120.0
 seed: 1
 source: world
 drain_s: 30.0
@@ -33,4 +33,4 @@ edge: {cores: 2, speed: 1.0}
 cloud: {cores: 8, speed: 1.0}
 memory: {base_mb: 120}
 frontend: {kf_translation_m: 0.16}  # ~1.9 keyframes/s at 0.35 m/s, the paper's baseline rate
-backend: {max_range_m: 7.0, z_min_m: 0.1}  # corridor walls are seen obliquely, up to ~7 m ahead
+backend: {max_range_m: 5.0, z_min_m: 0.15}  # long corridors: far floor points (depth sigma ~ z^2) stay below the band
