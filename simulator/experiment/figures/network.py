@@ -114,37 +114,40 @@ def figure_9(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRef
     return [FigureRef("fig9", save(fig, out / "fig9_delay_jitter.png"), caption)]
 
 
-def figure_10(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRef]:
-    chosen = of_experiment(sweeps, "loss")
+def _ape_ratio_and(
+    sweeps: list[SweepData], out: Path, notes: Notes, *, experiment: str, figure_id: str, filename: str,
+    xlabel: str, metric: str, metric_label: str, metric_title: str, title: str, caption: str,
+) -> list[FigureRef]:
+    """The 1 x 3 layout of Fig. 10 and 11: cloud APE, cloud/input ratio, and one more metric."""
+    chosen = of_experiment(sweeps, experiment)
     if not chosen:
-        notes.add("Fig. 10 (loss): no loss sweep results")
+        notes.add(f"{title.split(':')[0]} ({experiment}): no {experiment} sweep results")
         return []
     fig, axes = new_figure(1, 3)
-    xlabel = "random loss p [%]"
     plot_ape(axes[0, 0], chosen, xlabel, "cloud APE RMSE")
     plot_ratio(axes[0, 1], chosen, xlabel, "cloud / input keyframes")
-    plot_series(axes[0, 2], chosen, "retransmissions", "retransmissions")
+    plot_series(axes[0, 2], chosen, metric, metric_label)
     axes[0, 2].set_xlabel(xlabel)
-    axes[0, 2].set_title("retransmissions")
-    fig.suptitle("Fig. 10: random packet loss")
-    caption = ("Fig. 10: cloud APE RMSE, cloud/input keyframe ratio and retransmissions under random loss 0-20 % "
-               "(paper: APE at a similar level, no keyframe lost at the end)")
-    return [FigureRef("fig10", save(fig, out / "fig10_loss.png"), caption)]
+    axes[0, 2].set_title(metric_title)
+    fig.suptitle(title)
+    return [FigureRef(figure_id, save(fig, out / filename), caption)]
+
+
+def figure_10(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRef]:
+    return _ape_ratio_and(
+        sweeps, out, notes, experiment="loss", figure_id="fig10", filename="fig10_loss.png",
+        xlabel="random loss p [%]", metric="retransmissions", metric_label="retransmissions",
+        metric_title="retransmissions", title="Fig. 10: random packet loss",
+        caption=("Fig. 10: cloud APE RMSE, cloud/input keyframe ratio and retransmissions under random loss 0-20 % "
+                 "(paper: APE at a similar level, no keyframe lost at the end)"),
+    )
 
 
 def figure_11(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRef]:
-    chosen = of_experiment(sweeps, "outage")
-    if not chosen:
-        notes.add("Fig. 11 (outage): no outage sweep results")
-        return []
-    fig, axes = new_figure(1, 3)
-    xlabel = "outage duration t [s]"
-    plot_ape(axes[0, 0], chosen, xlabel, "cloud APE RMSE")
-    plot_ratio(axes[0, 1], chosen, xlabel, "cloud / input keyframes")
-    plot_series(axes[0, 2], chosen, "q_max", "max Q_t [keyframes]")
-    axes[0, 2].set_xlabel(xlabel)
-    axes[0, 2].set_title("max Q_t (grows ~ rate x t, then drains)")
-    fig.suptitle("Fig. 11: communication outage")
-    caption = ("Fig. 11: cloud APE RMSE, cloud/input keyframe ratio and max Q_t vs outage 0-60 s "
-               "(paper: APE at a similar level, no keyframe lost at the end)")
-    return [FigureRef("fig11", save(fig, out / "fig11_outage.png"), caption)]
+    return _ape_ratio_and(
+        sweeps, out, notes, experiment="outage", figure_id="fig11", filename="fig11_outage.png",
+        xlabel="outage duration t [s]", metric="q_max", metric_label="max Q_t [keyframes]",
+        metric_title="max Q_t (grows ~ rate x t, then drains)", title="Fig. 11: communication outage",
+        caption=("Fig. 11: cloud APE RMSE, cloud/input keyframe ratio and max Q_t vs outage 0-60 s "
+                 "(paper: APE at a similar level, no keyframe lost at the end)"),
+    )
