@@ -26,11 +26,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pydantic import Field, ValidationError
+from pydantic import Field
 
 from simulator.config_types import PositiveInt, StrictModel
 from simulator.errors import ConfigError
-from simulator.experiment.config_errors import format_validation_error
+from simulator.experiment.config_errors import validated
 from simulator.experiment.runner import run_scenario
 from simulator.experiment.scenario import Scenario, SourceKind, load_scenario, read_yaml_mapping
 from simulator.net.config import GilbertElliottLoss, LinkConfig, NoLoss, TimeoutMode
@@ -100,10 +100,7 @@ class CheckReport:
 def load_checks(path: str | Path) -> list[Check]:
     path = Path(path)
     raw = read_yaml_mapping(path)
-    try:
-        spec = ChecksFile.model_validate(raw)
-    except ValidationError as exc:
-        raise ConfigError(format_validation_error(path, ChecksFile, exc)) from None
+    spec = validated(ChecksFile, raw, path)
     checks = []
     for i, item in enumerate(spec.checks):
         scenario_file = (path.parent / item.scenario).resolve()

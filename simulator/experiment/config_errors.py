@@ -5,9 +5,11 @@ import difflib
 import types
 import typing
 from pathlib import Path
-from typing import Any, Union
+from typing import Any, TypeVar, Union
 
 from pydantic import BaseModel, ValidationError
+
+from simulator.errors import ConfigError
 
 _TYPE_MESSAGES = {
     "float_parsing": "must be a number",
@@ -137,3 +139,14 @@ def format_validation_error(file: Path | str, root: type[BaseModel], exc: Valida
     errors = exc.errors()
     first = format_error(file, root, dict(errors[0]))
     return first if len(errors) == 1 else f"{first} (and {len(errors) - 1} more)"
+
+
+ModelT = TypeVar("ModelT", bound=BaseModel)
+
+
+def validated(model: type[ModelT], raw: dict[str, Any], source: Path | str) -> ModelT:
+    """`model.model_validate(raw)`, its first error as a one-line ConfigError naming `source`."""
+    try:
+        return model.model_validate(raw)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(source, model, exc)) from None

@@ -8,11 +8,11 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, model_validator
 
 from simulator.config_types import NonNegativeFloat, PositiveFloat, PositiveInt, StrictModel
 from simulator.errors import ConfigError
-from simulator.experiment.config_errors import format_validation_error
+from simulator.experiment.config_errors import validated
 from simulator.net.config import NetworkConfig, ProtocolConfig
 from simulator.slam.backend_config import BackendConfig
 from simulator.slam.frontend_config import FrontendConfig
@@ -154,10 +154,7 @@ def _resolve_data_paths(raw: dict[str, Any], base_dir: Path) -> None:
 
 
 def scenario_from_dict(raw: dict[str, Any], source: str | Path = "<scenario>") -> Scenario:
-    try:
-        return Scenario.model_validate(raw)
-    except ValidationError as exc:
-        raise ConfigError(format_validation_error(source, Scenario, exc)) from None
+    return validated(Scenario, raw, source)
 
 
 def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None, seed: int | None = None) -> Scenario:

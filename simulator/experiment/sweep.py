@@ -24,11 +24,11 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from simulator.config_types import PositiveInt, StrictModel
 from simulator.errors import ConfigError
-from simulator.experiment.config_errors import format_validation_error
+from simulator.experiment.config_errors import validated
 from simulator.experiment.scenario import (
     Scenario,
     config_hash,
@@ -206,11 +206,7 @@ def load_sweep(path: str | Path) -> Sweep:
     """Read, validate and expand a sweep file into its points (every point's scenario validated)."""
     path = Path(path)
     raw = read_yaml_mapping(path)
-    try:
-        spec = SweepFile.model_validate(raw)
-    except ValidationError as exc:
-        raise ConfigError(format_validation_error(path, SweepFile, exc)) from None
-    return expand_sweep(spec, path)
+    return expand_sweep(validated(SweepFile, raw, path), path)
 
 
 def expand_sweep(spec: SweepFile, source_file: Path) -> Sweep:
