@@ -13,8 +13,10 @@ Negative results are clamped to zero.
 
 from statistics import NormalDist
 
+import numpy as np
+
 from simulator.net.config import JitterDistribution
-from simulator.net.random_stream import UniformStream
+from simulator.net.random_stream import UniformStream, uniform_stream
 
 _STANDARD_NORMAL = NormalDist()
 _PARETO_TABLE_MAX = 32767 / 8192  # netem's table saturates at int16 max / NETEM_DIST_SCALE
@@ -38,20 +40,21 @@ class DelaySampler:
         jitter_s: float,
         distribution: JitterDistribution,
         correlation: float,
-        uniforms: UniformStream,
+        rng: np.random.Generator,
     ) -> None:
         self.delay_s = delay_s
         self.jitter_s = jitter_s
         self.distribution = distribution
         self.correlation = correlation
-        self._uniforms = uniforms
         self._last_u = 0.5
         if jitter_s > 0 and distribution is JitterDistribution.UNIFORM and not correlation:
-            self.sample = self._uniform_sample  # type: ignore[method-assign]  # the common case, fast
+            # the common case: the same formula as sample() below, computed a block of draws at a time
+            self.sample = uniform_stream(rng, self._uniform_block)  # type: ignore[method-assign]
+        else:
+            self._uniforms: UniformStream = uniform_stream(rng)
 
-    def _uniform_sample(self) -> float:
-        value = self.delay_s + self.jitter_s * (2.0 * self._uniforms() - 1.0)
-        return value if value > 0.0 else 0.0
+    def _uniform_block(self, u: np.ndarray) -> np.ndarray:
+        return np.maximum(self.delay_s + self.jitter_s * (2.0 * u - 1.0), 0.0)
 
     def sample(self) -> float:
         if self.jitter_s == 0.0:

@@ -37,8 +37,12 @@ class Fate(IntEnum):
 
 FATE_NAMES = {f: f.name.lower() for f in Fate}
 
+# An enum member lookup (Fate.DELIVERED) costs ~0.2 µs on CPython 3.11, more than the rest of a
+# comparison; the per-message paths use these module-level names instead.
+DELIVERED, LOST, QUEUE_FULL, CORRUPTED = Fate.DELIVERED, Fate.LOST, Fate.QUEUE_FULL, Fate.CORRUPTED
 
-@dataclass
+
+@dataclass(slots=True)  # slotted: counters are bumped several times per keyframe
 class LinkStats:
     messages_sent: int = 0
     bytes_offered: int = 0
@@ -58,25 +62,33 @@ class Link:
         self.stats = LinkStats()
         self.mtu = config.mtu_bytes
         self.per_packet = config.loss_unit is LossUnit.PACKET
-        uniforms = uniform_stream(component_rng(run_seed, name, "delay"))
         self.delay = DelaySampler(
             config.delay_ms / 1000.0,
             config.jitter_ms / 1000.0,
             config.jitter_distribution,
             config.jitter_correlation,
-            uniforms,
+            component_rng(run_seed, name, "delay"),
         )
-        self.loss = make_loss_model(config.loss, uniform_stream(component_rng(run_seed, name, "loss")))
-        self._lost = None if isinstance(self.loss, NoLossModel) else self.loss.lost
+        self.loss = make_loss_model(config.loss, component_rng(run_seed, name, "loss"))
+        lossy = not isinstance(self.loss, NoLossModel)
+        self._lost_packets = self.loss.lost if lossy and self.per_packet else None  # (n packets) -> lost
+        self._lost_message = self.loss.message_losses() if lossy and not self.per_packet else None  # () -> lost
         self._corrupt_uniforms = uniform_stream(component_rng(run_seed, name, "corrupt"))
         self._corrupt_rate = config.corrupt_rate
         self._sample_delay = self.delay.sample if config.jitter_ms > 0 else None
         self._fixed_delay_s = config.delay_ms / 1000.0
         self.outages = outage_windows(config.outages, horizon_s, component_rng(run_seed, name, "outages"))
+        self._has_outages = bool(self.outages.size)
         self.curve = self._service_curve(config, base_dir)
+        self._constant_rate = self.curve.rate_bytes_per_s if isinstance(self.curve, ConstantRate) else 0.0
+        delay_only = self.curve is None and not self._has_outages and not self.per_packet and not self._corrupt_rate
+        if delay_only and type(self).transmit is Link.transmit:  # (a subclass's own transmit stays)
+            self.transmit = self._transmit_delay_only  # type: ignore[method-assign]
         self.keep_order = config.rate_limited
         self.limit_packets = config.queue.limit_packets
         self.limit_bytes = config.queue.bytes
+        # packets an empty queue takes at once without a check (a byte limit is always checked)
+        self._empty_queue_admits = self.limit_packets if self.limit_packets is not None else 0
         self._queue: deque[tuple[float, float, int]] = deque()  # (curve start, curve end, packets)
         self._queued_packets = 0
         self._served_to = 0.0  # curve value at the end of the last admitted message
@@ -123,6 +135,21 @@ class Link:
         return bool(self.outages.size) and is_off(self.outages, now)
 
     # --- one message -------------------------------------------------------------------------
+    def _transmit_delay_only(self, now: float, size_bytes: int) -> tuple[Fate, float]:
+        """`transmit` for a link that only delays and loses whole messages (no rate, no outages, no
+        corruption): the usual ACK downlink. The same steps as the general path, the rest skipped."""
+        stats = self.stats
+        stats.messages_sent += 1
+        stats.bytes_offered += size_bytes
+        sample = self._sample_delay
+        arrival = now + (sample() if sample is not None else self._fixed_delay_s)
+        lost = self._lost_message
+        if lost is not None and lost():
+            stats.lost += 1
+            return LOST, arrival
+        stats.delivered += 1
+        return DELIVERED, arrival
+
     def transmit(self, now: float, size_bytes: int) -> tuple[Fate, float]:
         stats = self.stats
         stats.messages_sent += 1
@@ -131,37 +158,49 @@ class Link:
         n_packets = (size_bytes + mtu - 1) // mtu or 1
         curve = self.curve
         if curve is None:
-            departure = now if not self.outages.size else self._hold_through_outage(now, n_packets, size_bytes)
+            departure = self._hold_through_outage(now, n_packets, size_bytes) if self._has_outages else now
             if departure < 0:
                 stats.queue_full += 1
-                return Fate.QUEUE_FULL, now
+                return QUEUE_FULL, now
         else:
-            served_now = curve.bytes_by(now)
-            start = served_now if self._served_to < served_now else self._served_to
-            admitted = self._admit(served_now, start, n_packets, size_bytes)
-            if admitted < n_packets:
-                stats.queue_full += 1
-                if admitted and self.per_packet:  # fragments that fit still use the link (and are wasted)
-                    self._enqueue(start, admitted * mtu, admitted)
-                return Fate.QUEUE_FULL, now
-            departure = curve.time_for(self._enqueue(start, size_bytes, n_packets))
+            rate = self._constant_rate  # set for a plain bandwidth limit: the curve inlined
+            served_now = now * rate if rate else curve.bytes_by(now)
+            start = self._served_to
+            if start <= served_now:  # idle: every message admitted before has been served
+                start = served_now
+                if self._queued_packets:
+                    self._queue.clear()
+                    self._queued_packets = 0
+            if self._queued_packets or n_packets > self._empty_queue_admits:  # else it fits: skip the check
+                admitted = self._admit(served_now, start, n_packets, size_bytes)
+                if admitted < n_packets:
+                    stats.queue_full += 1
+                    if admitted and self.per_packet:  # fragments that fit still use the link (and are wasted)
+                        self._enqueue(start, admitted * mtu, admitted)
+                    return QUEUE_FULL, now
+            end = self._enqueue(start, size_bytes, n_packets)
+            departure = end / rate if rate else curve.time_for(end)
         sample = self._sample_delay
         arrival = departure + (sample() if sample is not None else self._fixed_delay_s)
         if self.keep_order:
             if arrival < self._last_arrival:
                 arrival = self._last_arrival
             self._last_arrival = arrival
-        units = n_packets if self.per_packet else 1
-        lost = self._lost
-        if lost is not None and lost(units):
+        if self.per_packet:
+            units = n_packets
+            lost = self._lost_packets is not None and self._lost_packets(n_packets)
+        else:
+            units = 1
+            lost = self._lost_message is not None and self._lost_message()
+        if lost:
             stats.lost += 1
-            return Fate.LOST, arrival
+            return LOST, arrival
         c = self._corrupt_rate
         if c and self._corrupt_uniforms() < (c if units == 1 else 1.0 - (1.0 - c) ** units):
             stats.corrupted += 1
-            return Fate.CORRUPTED, arrival
+            return CORRUPTED, arrival
         stats.delivered += 1
-        return Fate.DELIVERED, arrival
+        return DELIVERED, arrival
 
     def _hold_through_outage(self, now: float, n_packets: int, size_bytes: int) -> float:
         """No rate limit: a message sent during an outage waits for its end (drop-tail beyond the
@@ -187,7 +226,7 @@ class Link:
             free = self.limit_bytes - (start - served_now)
             return n_packets if size_bytes <= free else max(0, int(free // self.mtu))
         if self.limit_packets is not None:
-            if not self._queue:
+            if not self._queued_packets:
                 return min(n_packets, self.limit_packets)
             free_packets = self.limit_packets - self._drain(served_now)
             return min(n_packets, max(0, free_packets))

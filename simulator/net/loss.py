@@ -6,12 +6,13 @@ so a 334-packet keyframe costs one matrix power, not 334 draws.
 """
 
 from abc import ABC, abstractmethod
-from functools import lru_cache
+from collections.abc import Callable
+from functools import lru_cache, partial
 
 import numpy as np
 
 from simulator.net.config import BernoulliLoss, GilbertElliottLoss, LossConfig, NoLoss
-from simulator.net.random_stream import UniformStream
+from simulator.net.random_stream import UniformStream, uniform_stream
 
 GOOD, BAD = 0, 1
 
@@ -20,6 +21,10 @@ class LossModel(ABC):
     @abstractmethod
     def lost(self, n_packets: int) -> bool:
         """Draw whether a unit made of `n_packets` packets is lost (n = 1 for message-level loss)."""
+
+    def message_losses(self) -> Callable[[], bool]:
+        """Draws of `lost(1)`, for links that lose whole messages (a model may draw them faster)."""
+        return partial(self.lost, 1)
 
     @property
     @abstractmethod
@@ -37,15 +42,20 @@ class NoLossModel(LossModel):
 
 
 class BernoulliModel(LossModel):
-    def __init__(self, rate: float, uniforms: UniformStream) -> None:
+    def __init__(self, rate: float, rng: np.random.Generator) -> None:
         self.rate = rate
-        self._uniforms = uniforms
+        self._rng = rng
+        self._uniforms: UniformStream = uniform_stream(rng)
 
     def lost(self, n_packets: int) -> bool:
         if self.rate == 0.0:
             return False
         p_lost = self.rate if n_packets == 1 else 1.0 - (1.0 - self.rate) ** n_packets
         return self._uniforms() < p_lost
+
+    def message_losses(self) -> Callable[[], bool]:
+        rate = self.rate
+        return uniform_stream(self._rng, lambda u: u < rate)  # the same test as lost(1), a block at a time
 
     @property
     def stationary_loss_rate(self) -> float:
@@ -55,11 +65,11 @@ class BernoulliModel(LossModel):
 class GilbertElliottModel(LossModel):
     """Start Good; per packet: lose with the current state's probability, then maybe switch state."""
 
-    def __init__(self, p: float, r: float, loss_in_bad: float, loss_in_good: float, uniforms: UniformStream):
+    def __init__(self, p: float, r: float, loss_in_bad: float, loss_in_good: float, rng: np.random.Generator):
         self.p, self.r = p, r
         self.loss_in_bad, self.loss_in_good = loss_in_bad, loss_in_good
         self.state = GOOD
-        self._uniforms = uniforms
+        self._uniforms = uniform_stream(rng)
         self.transition = np.array([[1 - p, p], [r, 1 - r]])
         keep = np.array([1 - loss_in_good, 1 - loss_in_bad])
         self.deliver_step = keep[:, None] * self.transition  # P(delivered and next state | state)
@@ -95,11 +105,11 @@ class GilbertElliottModel(LossModel):
         return pi_bad * self.loss_in_bad + (1 - pi_bad) * self.loss_in_good
 
 
-def make_loss_model(config: LossConfig, uniforms: UniformStream) -> LossModel:
+def make_loss_model(config: LossConfig, rng: np.random.Generator) -> LossModel:
     if isinstance(config, NoLoss):
         return NoLossModel()
     if isinstance(config, BernoulliLoss):
-        return BernoulliModel(config.rate, uniforms)
+        return BernoulliModel(config.rate, rng)
     if isinstance(config, GilbertElliottLoss):
-        return GilbertElliottModel(config.p, config.r_effective, config.loss_in_bad, config.loss_in_good, uniforms)
+        return GilbertElliottModel(config.p, config.r_effective, config.loss_in_bad, config.loss_in_good, rng)
     raise TypeError(f"unknown loss config {config!r}")

@@ -6,26 +6,43 @@ within its timeout (T_ack, multiplied by `backoff_factor` per retry, capped) is 
 cloud inserts each (agent, seq) once and re-ACKs duplicates (the first ACK was lost). When Q_t is
 full (bytes budget or count cap), the queue policy decides, and every drop is counted with a reason.
 
-Events are plain `Timeout`s with bound-method callbacks: a keyframe round trip costs about four
-events (uplink arrival, ACK arrival, ACK timer, and the source's own), not a process per packet.
+Events are one-shot `Wakeup`s with bound-method callbacks, not a process per packet. The
+retransmission timer is armed only for attempts whose intact ACK cannot arrive before the deadline
+(known once the copy reaches the cloud), and what the network brings an agent waits in a
+time-ordered heap until the uploader is next called or must act (EdgeUploader). A link-only round
+trip costs about one event (the source's) instead of four; tests/net/test_deferred_work.py checks
+that the outcome is the same, float for float, as with one event each.
 """
 
 import heapq
+import itertools
+import math
 from collections import defaultdict
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from enum import Enum
+from typing import Any
 
 import simpy
 
 from simulator.net.config import ProtocolConfig, QueuePolicy, TimeoutMode
-from simulator.net.link import Fate, Link
+from simulator.net.link import CORRUPTED, DELIVERED, Link
+from simulator.net.wakeup import Wakeup
 
 
 class Offer(Enum):
     ACCEPTED = "accepted"
     BLOCKED = "blocked"  # policy block: the producer must hold the keyframe and retry later
     DROPPED = "dropped"  # policy drop_newest: the new keyframe was dropped (and counted)
+
+
+ACCEPTED, BLOCKED, DROPPED = Offer.ACCEPTED, Offer.BLOCKED, Offer.DROPPED  # cheap names for the hot path
+_AT_CLOUD, _AT_EDGE = 0, 1  # kinds of deferred work: a copy reaching the cloud, an ACK reaching the edge
+# Simultaneous events of one agent run in a fixed order, whatever their creation order: what the
+# network delivers (copies at the cloud, ACKs at the edge) first, then the producer's offers
+# (SimPy's NORMAL), then the retransmission timer. So an ACK arriving exactly at its deadline is in
+# time, and deferred work (which is processed before the call it waits for) gives the same order.
+_NETWORK_PRIORITY, _TIMER_PRIORITY = 0, 2
 
 
 class DropReason:
@@ -77,7 +94,7 @@ class KeyframeRecord:
         return "queued"
 
 
-@dataclass
+@dataclass(slots=True)  # slotted: counters are bumped several times per keyframe
 class UploaderStats:
     generated: int = 0
     accepted: int = 0
@@ -98,6 +115,15 @@ class EdgeUploader:
     Every change of Q_t appends `(t_s, q, queue_bytes, fixed_bytes)` to `trace`, where
     `fixed_bytes` = M_0 + W * m_win (+ the backend's bytes in local mode): the exact step function
     of Q_t and of M_edge = fixed_bytes + queue_bytes (eq. 1).
+
+    What the network brings this agent (a copy reaching the cloud, an ACK reaching the edge) is
+    kept in one time-ordered heap and processed, each item at its own time and in the order sent,
+    whenever the uploader is called, read or woken. Wake-up events are scheduled only where an item
+    must be handled at its own time: always, unless the producer has promised its next call
+    (`expect_call_at`) and nothing waits on the network (no keyframe ready to send, no waiter for
+    space). Then a copy reaching an instant (link-only) cloud before that call and before its ACK
+    deadline, and every ACK, are simply processed at that call: the outcome is the same, and a
+    link-only round trip costs about one event (the source's) instead of three.
     """
 
     def __init__(
@@ -106,18 +132,22 @@ class EdgeUploader:
         agent: int,
         config: ProtocolConfig,
         uplink: Link,
-        deliver: Callable[[KeyframeRecord, object, bool], None],
+        deliver: Callable[[KeyframeRecord, object, bool, float], float | None],
         fixed_bytes: int = 0,
+        instant_cloud: bool = False,
     ) -> None:
         self.env = env
         self.agent = agent
         self.config = config
         self.uplink = uplink
-        self._deliver = deliver  # called at the cloud at arrival time: (record, payload sent, corrupted)
+        # called at the cloud with (record, payload sent, corrupted, arrival time); returns when an
+        # intact ACK sent at once will arrive back (None: no such ACK, e.g. still decoding)
+        self._deliver = deliver
+        self._instant_cloud = instant_cloud  # deliver() touches only this agent's cloud state, at once
         self.budget_bytes = int(config.budget_mb * 1e6)
         self.max_count = config.max_queue_keyframes
         self.window = config.window
-        self.queue: dict[int, KeyframeRecord] = {}  # Q_t, insertion (= seq) ordered
+        self._queue: dict[int, KeyframeRecord] = {}  # Q_t, insertion (= seq) ordered
         self.queue_bytes = 0
         self.fixed_bytes = fixed_bytes
         self.records: list[KeyframeRecord] = []
@@ -134,25 +164,43 @@ class EdgeUploader:
         self._rttvar = 0.0
         self._deadlines: list[tuple[float, int, int]] = []  # heap of (deadline, seq, attempt)
         self._timer_at = float("inf")  # when the armed retransmission timer fires
+        self._next_call_s: float | None = None  # the producer's promised next call (None: no promise)
+        self._due: list[tuple[float, int, int, tuple[Any, ...]]] = []  # heap of (time_s, order, kind, item)
+        self._due_order = itertools.count()  # equal times keep the order the work was created in
+        self._wake_s = math.inf  # the earliest wake-up scheduled for the network heap
 
     # --- memory ---------------------------------------------------------------------------------
     def set_fixed_bytes(self, fixed_bytes: int) -> None:
         """The non-queue part of M_edge changed (window content, or the local backend's map)."""
+        if self._due:
+            self._catch_up()
         if fixed_bytes != self.fixed_bytes:
             self.fixed_bytes = fixed_bytes
-            self.trace.append((self.env.now, len(self.queue), self.queue_bytes, fixed_bytes))
+            self.trace.append((self.env.now, len(self._queue), self.queue_bytes, fixed_bytes))
 
     @property
     def m_edge_bytes(self) -> int:
+        if self._due:
+            self._catch_up()
         return self.fixed_bytes + self.queue_bytes
+
+    @property
+    def queue(self) -> dict[int, KeyframeRecord]:
+        """Q_t: the keyframes held until acknowledged, by seq (oldest first)."""
+        if self._due:
+            self._catch_up()
+        return self._queue
 
     # --- producer side ------------------------------------------------------------------------
     def offer(self, seq: int, size_bytes: int, created_s: float, payload: object = None) -> Offer:
+        due = self._due
+        if due and due[0][0] <= self.env.now:
+            self._catch_up()
         if self.queue_bytes + size_bytes <= self.budget_bytes and (
-            self.max_count is None or len(self.queue) < self.max_count
+            self.max_count is None or len(self._queue) < self.max_count
         ):
             self._accept(seq, size_bytes, created_s, payload)
-            return Offer.ACCEPTED
+            return ACCEPTED
         if size_bytes > self.budget_bytes:  # could never fit, whatever the policy
             self._drop(self._new_record(seq, size_bytes, created_s, payload), DropReason.TOO_LARGE)
             return Offer.DROPPED
@@ -164,7 +212,7 @@ class EdgeUploader:
             self._drop(self._new_record(seq, size_bytes, created_s, payload), DropReason.POLICY_DROP_NEWEST)
             return Offer.DROPPED
         while not self._fits(size_bytes):  # drop oldest until the new one fits
-            oldest = next(iter(self.queue.values()))
+            oldest = next(iter(self._queue.values()))
             self._remove(oldest)
             self._drop(oldest, DropReason.POLICY_DROP_OLDEST)
         self._accept(seq, size_bytes, created_s, payload)
@@ -172,10 +220,12 @@ class EdgeUploader:
 
     def refuse(self, seq: int, size_bytes: int, created_s: float, reason: str) -> None:
         """Count a keyframe the producer could not hold (system mode under the block policy)."""
+        if self._due:
+            self._catch_up()
         self._drop(self._new_record(seq, size_bytes, created_s, None), reason)
 
     def _fits(self, size_bytes: int) -> bool:
-        if self.max_count is not None and len(self.queue) >= self.max_count:
+        if self.max_count is not None and len(self._queue) >= self.max_count:
             return False
         return self.queue_bytes + size_bytes <= self.budget_bytes
 
@@ -186,16 +236,21 @@ class EdgeUploader:
         return record
 
     def _accept(self, seq: int, size_bytes: int, created_s: float, payload: object) -> None:
-        record = self._new_record(seq, size_bytes, created_s, payload)
-        self.stats.accepted += 1
-        queue = self.queue
+        record = KeyframeRecord(self.agent, seq, size_bytes, created_s, payload)
+        self.records.append(record)
+        stats = self.stats
+        stats.generated += 1
+        stats.accepted += 1
+        queue = self._queue
         queue[seq] = record
         self.queue_bytes += size_bytes
-        self.trace.append((self.env.now, len(queue), self.queue_bytes, self.fixed_bytes))
+        now = self.env.now
+        self.trace.append((now, len(queue), self.queue_bytes, self.fixed_bytes))
         if self._in_flight < self.window and not self._ready:
-            self._send(record)  # the common case: straight onto the link
+            self._send(record, now)  # the common case: straight onto the link
         else:
             heapq.heappush(self._ready, seq)
+            self._wake_for_due()  # an ACK now frees a slot for this keyframe: it must come on time
             self._pump()
 
     def _drop(self, record: KeyframeRecord, reason: str) -> None:
@@ -205,13 +260,17 @@ class EdgeUploader:
         self.stats.dropped += 1
 
     def _remove(self, record: KeyframeRecord) -> None:
-        queue = self.queue
+        queue = self._queue
         del queue[record.seq]
         self.queue_bytes -= record.size_bytes
         if record.in_flight:
             record.in_flight = False
             self._in_flight -= 1
         self.trace.append((self.env.now, len(queue), self.queue_bytes, self.fixed_bytes))
+        if self._space_waiter is not None:
+            self._notify_space()
+
+    def _notify_space(self) -> None:
         waiter = self._space_waiter
         if waiter is not None:
             self._space_waiter = None
@@ -219,24 +278,27 @@ class EdgeUploader:
 
     def space_freed(self) -> simpy.Event:
         """An event that fires the next time Q_t shrinks (block policy, end-of-run drain)."""
+        if self._due:
+            self._catch_up()
         if self._space_waiter is None:
             self._space_waiter = self.env.event()
+        self._wake_for_due()  # the waiter must wake at the next ACK's arrival
         return self._space_waiter
 
     # --- sending ---------------------------------------------------------------------------------
     def _pump(self) -> None:
-        ready, queue = self._ready, self.queue
+        ready, queue = self._ready, self._queue
+        now = self.env.now
         while self._in_flight < self.window and ready:
             record = queue.get(heapq.heappop(ready))
             if record is not None and not record.in_flight:  # else released or dropped meanwhile
-                self._send(record)
+                self._send(record, now)
 
-    def _send(self, record: KeyframeRecord) -> None:
-        env = self.env
-        now = env.now
-        attempt = len(record.attempt_times)
+    def _send(self, record: KeyframeRecord, now: float) -> None:
+        times = record.attempt_times
+        attempt = len(times)
         fate, arrival = self.uplink.transmit(now, record.size_bytes)
-        record.attempt_times.append(now)
+        times.append(now)
         record.attempt_fates.append(fate)
         record.in_flight = True
         self._in_flight += 1
@@ -244,34 +306,50 @@ class EdgeUploader:
         stats.attempts += 1
         if attempt:
             stats.retransmissions += 1
-        if fate is Fate.DELIVERED or fate is Fate.CORRUPTED:
-            delay = arrival - now
-            value = (record, record.payload, fate is Fate.CORRUPTED)  # the bytes on the wire, even if dropped later
-            env.timeout(delay if delay > 0.0 else 0.0, value).callbacks.append(self._arrived)
         deadline = now + self._timeouts[attempt if attempt < 64 else 63]
-        heapq.heappush(self._deadlines, (deadline, record.seq, attempt))
+        # an instant cloud may handle the copy at the producer's next call if that comes first
+        next_call = self._next_call_s if self._instant_cloud else None
+        in_time = next_call is not None and arrival <= next_call
+        if fate is DELIVERED and arrival < deadline:
+            # the timer may not be needed: decided at arrival, once the ACK's fate is known;
+            # handled at the next call only if that still comes before the deadline
+            own_time = not in_time or next_call is None or next_call >= deadline
+            self._push_network(arrival, _AT_CLOUD, (record, record.payload, False, attempt, deadline), own_time)
+            return
+        if fate is CORRUPTED or fate is DELIVERED:
+            wire = (record, record.payload, fate is CORRUPTED, attempt, None)  # the bytes on the wire
+            self._push_network(arrival, _AT_CLOUD, wire, own_time=not in_time)
+        self._watch(deadline, record.seq, attempt)
+
+    def _watch(self, deadline: float, seq: int, attempt: int) -> None:
+        """Retransmit (seq, attempt) at `deadline` unless its ACK came first."""
+        heapq.heappush(self._deadlines, (deadline, seq, attempt))
         if deadline < self._timer_at:
             self._arm(deadline)
 
     def _arm(self, deadline: float) -> None:
         self._timer_at = deadline
-        delay = deadline - self.env.now
-        self.env.timeout(delay if delay > 0.0 else 0.0, deadline).callbacks.append(self._timer_fired)
+        Wakeup(self.env, max(deadline, self.env.now), self._timer_fired, deadline, _TIMER_PRIORITY)
 
-    def _arrived(self, event: simpy.Event) -> None:
-        record, payload, corrupted = event._value  # a processed Timeout's value
-        self._deliver(record, payload, corrupted)
+    def _reach_cloud(
+        self, now: float, record: KeyframeRecord, payload: object, corrupted: bool, attempt: int, deadline: float | None
+    ) -> None:
+        ack_arrival_s = self._deliver(record, payload, corrupted, now)
+        if deadline is not None and (ack_arrival_s is None or ack_arrival_s >= deadline):
+            self._watch(deadline, record.seq, attempt)  # no intact ACK before the deadline: arm for it
 
     def _is_live(self, seq: int, attempt: int) -> KeyframeRecord | None:
         """The record if this (seq, attempt) is still the one in flight, else None (stale entry)."""
-        record = self.queue.get(seq)
+        record = self._queue.get(seq)
         if record is None or not record.in_flight or len(record.attempt_times) != attempt + 1:
             return None
         return record
 
-    def _timer_fired(self, event: simpy.Event) -> None:
+    def _timer_fired(self, event: Wakeup) -> None:
         if event.value != self._timer_at:
             return  # superseded by an earlier deadline that re-armed the timer
+        if self._due:
+            self._catch_up()
         now = self.env.now
         deadlines = self._deadlines
         expired = False
@@ -301,24 +379,97 @@ class EdgeUploader:
             self._drop(record, DropReason.RETRIES_EXHAUSTED)
         else:
             heapq.heappush(self._ready, record.seq)
+            self._wake_for_due()
 
     # --- ACKs ------------------------------------------------------------------------------------
+    def expect_call_at(self, t_s: float | None) -> None:
+        """The producer promises to call `offer` again at `t_s` (None: no promise, e.g. it stops or
+        is blocked). While a promise stands, work may be deferred to that call (class docstring)."""
+        due = self._due
+        if due and due[0][0] <= self.env.now:
+            self._catch_up()
+        self._next_call_s = t_s
+        if t_s is None:
+            self._wake_for_due()
+
+    def ack_on_the_way(self, arrival_s: float, seq: int, corrupted: bool) -> None:
+        """The cloud sent an ACK that will arrive at `arrival_s`."""
+        heapq.heappush(self._due, (arrival_s, next(self._due_order), _AT_EDGE, (seq, corrupted)))
+        if self._next_call_s is None or self._ready or self._space_waiter is not None:  # not quiet (inlined)
+            self._wake_at(arrival_s)
+
+    # --- the network heap ---------------------------------------------------------------------
+    def _quiet(self) -> bool:
+        """Arrivals may wait for the producer's promised call: nothing is waiting on them."""
+        return self._next_call_s is not None and not self._ready and self._space_waiter is None
+
+    def _push_network(self, at_s: float, kind: int, item: tuple[Any, ...], own_time: bool) -> None:
+        """Something the network brings at `at_s`; `own_time`: it must be handled then even when quiet."""
+        heapq.heappush(self._due, (at_s, next(self._due_order), kind, item))
+        if self._next_call_s is None or self._ready or self._space_waiter is not None:  # not quiet (inlined)
+            self._wake_at(at_s)
+        elif own_time:
+            Wakeup(self.env, at_s, self._woken, None, _NETWORK_PRIORITY)
+
+    def _wake_for_due(self) -> None:
+        """No longer quiet: make sure the heap's next item is handled at its time."""
+        if self._due and not self._quiet():
+            self._wake_at(self._due[0][0])
+
+    def _wake_at(self, at_s: float) -> None:
+        if at_s < self._wake_s:
+            self._wake_s = at_s
+            Wakeup(self.env, at_s, self._woken, at_s, _NETWORK_PRIORITY)
+
+    def _woken(self, event: Wakeup) -> None:
+        if event.value == self._wake_s:
+            self._wake_s = math.inf
+        if self._due:
+            self._catch_up()
+
+    def _catch_up(self) -> None:
+        """Process what the network has brought by now, in time order, each at its own time."""
+        due, now = self._due, self.env.now
+        while due and due[0][0] <= now:
+            at_s, _, kind, item = heapq.heappop(due)
+            if kind == _AT_CLOUD:
+                self._reach_cloud(at_s, *item)  # may send an ACK: it joins the heap in time order
+            else:
+                self._apply_ack(item[0], item[1], at_s)
+        if due and (self._next_call_s is None or self._ready or self._space_waiter is not None):  # not quiet
+            self._wake_at(due[0][0])
+
     def on_ack(self, seq: int, corrupted: bool = False) -> None:
+        """An ACK for `seq` arrives now."""
+        if self._due:
+            self._catch_up()
+        self._apply_ack(seq, corrupted, self.env.now)
+
+    def _apply_ack(self, seq: int, corrupted: bool, now: float) -> None:
         stats = self.stats
         if corrupted:
             stats.malformed_acks += 1  # rejected; the timer will resend
             return
         stats.acks_received += 1
-        record = self.queue.get(seq)
+        queue = self._queue
+        record = queue.get(seq)
         if record is None:
             stats.duplicate_acks += 1
             return
-        record.acked_s = self.env.now
+        record.acked_s = now
         record.payload = None  # release the cached copy
         if self._adaptive and len(record.attempt_times) == 1:  # Karn: only unambiguous samples
-            self._update_rto(record.acked_s - record.attempt_times[0])
+            self._update_rto(now - record.attempt_times[0])
         stats.acked += 1
-        self._remove(record)
+        # release (the common case of _remove, inlined: one call less per keyframe)
+        del queue[seq]
+        self.queue_bytes -= record.size_bytes
+        if record.in_flight:
+            record.in_flight = False
+            self._in_flight -= 1
+        self.trace.append((now, len(queue), self.queue_bytes, self.fixed_bytes))
+        if self._space_waiter is not None:
+            self._notify_space()
         if self._ready:
             self._pump()
 
@@ -347,10 +498,12 @@ class EdgeUploader:
 
     @property
     def in_flight(self) -> int:
+        if self._due:
+            self._catch_up()
         return self._in_flight
 
 
-@dataclass
+@dataclass(slots=True)  # slotted: counters are bumped several times per keyframe
 class ReceiverStats:
     received: int = 0
     inserted: int = 0
@@ -395,48 +548,56 @@ class CloudReceiver:
         """The sums over agents."""
         total = ReceiverStats()
         for s in self.per_agent.values():
-            for key, value in vars(s).items():
-                setattr(total, key, getattr(total, key) + value)
+            for f in fields(ReceiverStats):
+                setattr(total, f.name, getattr(total, f.name) + getattr(s, f.name))
         return total
 
-    def deliver(self, record: KeyframeRecord, payload: object, corrupted: bool) -> None:
-        self.per_agent[record.agent].received += 1
-        if not corrupted and (record.agent, record.seq) in self.inserted:
-            self._duplicate(record)
-        elif self._ingest is not None:
-            self._ingest(record, payload, corrupted, self._ingested)
+    def deliver(self, record: KeyframeRecord, payload: object, corrupted: bool, now: float) -> float | None:
+        """A copy arrived at `now`. Returns when an intact ACK sent at once will reach the edge, else None."""
+        agent_stats = self.per_agent[record.agent]
+        agent_stats.received += 1
+        if corrupted:
+            if self._ingest is None:
+                agent_stats.malformed += 1
+                return None
         else:
-            self._ingested(record, not corrupted)
+            key = (record.agent, record.seq)
+            if key in self.inserted:
+                return self._duplicate(record, now)
+            if self._ingest is None:  # link-only: insert on arrival (the common case of _ingested, inlined)
+                self.inserted.add(key)
+                record.inserted_s = now
+                agent_stats.inserted += 1
+                return self.send_ack(record.agent, record.seq, now)
+        assert self._ingest is not None
+        self._ingest(record, payload, corrupted, self._ingested)
+        return None
 
     def _ingested(self, record: KeyframeRecord, ok: bool) -> None:
+        """The ingest hook is done with a copy (system mode): insert it once and ACK, or count it."""
         agent_stats = self.per_agent[record.agent]
         if not ok:
             agent_stats.malformed += 1
             return
         key = (record.agent, record.seq)
+        now = self.env.now
         if key in self.inserted:  # two copies were decoding at once
-            self._duplicate(record)
+            self._duplicate(record, now)
             return
         self.inserted.add(key)
-        record.inserted_s = self.env.now
+        record.inserted_s = now
         agent_stats.inserted += 1
-        self.send_ack(record.agent, record.seq)
+        self.send_ack(record.agent, record.seq, now)
 
-    def _duplicate(self, record: KeyframeRecord) -> None:
+    def _duplicate(self, record: KeyframeRecord, now: float) -> float | None:
         self.per_agent[record.agent].duplicates += 1
-        self.send_ack(record.agent, record.seq)  # our first ACK was lost: acknowledge again
+        return self.send_ack(record.agent, record.seq, now)  # our first ACK was lost: acknowledge again
 
-    def send_ack(self, agent: int, seq: int) -> None:
-        env = self.env
-        now = env.now
+    def send_ack(self, agent: int, seq: int, now: float) -> float | None:
+        """Send the ACK of (agent, seq) at `now`; returns its arrival time if it arrives intact, else None."""
         fate, arrival = self.downlinks[agent].transmit(now + self.ack_delay_s, self._ack_bytes)
         self.per_agent[agent].acks_sent += 1
-        if fate is Fate.DELIVERED or fate is Fate.CORRUPTED:
-            delay = arrival - now
-            value = (self.uploaders[agent].on_ack, seq, fate is Fate.CORRUPTED)
-            env.timeout(delay if delay > 0.0 else 0.0, value).callbacks.append(self._ack_arrived)
-
-    @staticmethod
-    def _ack_arrived(event: simpy.Event) -> None:
-        on_ack, seq, corrupted = event._value  # a processed Timeout's value
-        on_ack(seq, corrupted)
+        if fate is DELIVERED or fate is CORRUPTED:
+            self.uploaders[agent].ack_on_the_way(arrival, seq, fate is CORRUPTED)
+            return arrival if fate is DELIVERED else None
+        return None

@@ -1,6 +1,12 @@
-"""A buffered stream of uniform draws: scalar draws from numpy cost ~0.3 µs each, a block ~5 ns."""
+"""Buffered streams of random draws: a scalar draw from numpy costs ~0.3 µs, one from a block ~40 ns.
 
-from collections.abc import Callable, Iterator
+A stream is the `__next__` of a C-level iterator over blocks of 4096 uniforms, optionally mapped
+block-wise by a vectorized function (delays, loss decisions), so the hot path makes no Python call.
+"""
+
+from collections.abc import Callable
+from itertools import chain, repeat
+from typing import Any
 
 import numpy as np
 
@@ -9,11 +15,12 @@ BLOCK = 4096
 UniformStream = Callable[[], float]
 
 
-def uniform_stream(rng: np.random.Generator) -> UniformStream:
-    """A function returning the next uniform [0, 1) value of one seeded generator (deterministic)."""
+def uniform_stream(rng: np.random.Generator, transform: Callable[[np.ndarray], np.ndarray] | None = None) -> Any:
+    """A function returning the next value of `transform(u)` for uniform [0, 1) draws u of one seeded
+    generator (u itself without a transform). Deterministic: the same generator gives the same values."""
 
-    def blocks() -> Iterator[float]:
-        while True:
-            yield from rng.random(BLOCK).tolist()
+    def block(_: None) -> list[Any]:
+        u = rng.random(BLOCK)
+        return (u if transform is None else transform(u)).tolist()
 
-    return blocks().__next__
+    return chain.from_iterable(map(block, repeat(None))).__next__

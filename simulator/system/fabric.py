@@ -68,7 +68,13 @@ class NetworkFabric:
         self.receiver = CloudReceiver(env, protocol, self.downlinks, self.uploaders, ingest, ack_delay_s)
         for agent in range(n_agents):
             self.uploaders[agent] = EdgeUploader(
-                env, agent, protocol, uplink_of[agent], self.receiver.deliver, memories[agent].total(0)
+                env,
+                agent,
+                protocol,
+                uplink_of[agent],
+                self.receiver.deliver,
+                memories[agent].total(0),
+                instant_cloud=ingest is None,
             )
 
     def update_memory(self, agent: int) -> None:

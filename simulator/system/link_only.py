@@ -20,12 +20,18 @@ from simulator.system.synthetic_source import BYTES_PER_MB, SyntheticSource
 def cyclic_gc_paused() -> Iterator[None]:
     """Pause Python's cyclic garbage collector while the event loop runs: a fleet run allocates
     millions of short-lived, acyclic objects (events, tuples, records), and the collector's passes
-    over the growing set of live records cost ~20 % of the run. Reference counting still frees them."""
+    over the growing set of live records cost ~20 % of the run. Reference counting still frees them.
+
+    On the way out, the survivors (millions of records) would all sit in the youngest generation,
+    and the first collection after re-enabling would walk every one of them; freeze + unfreeze
+    moves them to the oldest generation without a walk."""
     was_enabled = gc.isenabled()
     gc.disable()
     try:
         yield
     finally:
+        gc.freeze()
+        gc.unfreeze()
         if was_enabled:
             gc.enable()
 

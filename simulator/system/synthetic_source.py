@@ -1,6 +1,7 @@
 """Synthetic keyframe source for link-only runs: periodic or Poisson arrivals with a size law.
 
-Arrivals are chained timeouts with a callback (no generator process): one event per keyframe.
+Arrivals are chained one-shot events with a callback (no generator process): one event per
+keyframe. The source tells its uploader when it will call next, so the uploader can defer work.
 """
 
 from collections.abc import Callable
@@ -8,7 +9,8 @@ from collections.abc import Callable
 import numpy as np
 import simpy
 
-from simulator.net.protocol import EdgeUploader, Offer
+from simulator.net.protocol import BLOCKED, EdgeUploader
+from simulator.net.wakeup import Wakeup
 from simulator.system.config import SyntheticSourceConfig
 
 BYTES_PER_MB = 1_000_000  # MB is 10^6 bytes, Mbps 10^6 bit/s, everywhere in slamsim
@@ -18,7 +20,8 @@ def size_sampler(config: SyntheticSourceConfig, rng: np.random.Generator) -> Cal
     mean = config.mean_size_mb * BYTES_PER_MB
     std = config.std_size_mb * BYTES_PER_MB
     if config.size_distribution == "constant" or std == 0:
-        return lambda: int(mean)
+        size = int(mean)
+        return lambda: size
     if config.size_distribution == "normal":
         return lambda: max(1, int(rng.normal(mean, std)))
     sigma2 = float(np.log1p((std / mean) ** 2))  # lognormal with the given mean and std
@@ -48,6 +51,7 @@ class SyntheticSource:
         self.next_size = size_sampler(config, rng)
         self.seq = 0
         self._held: tuple[int, float] | None = None  # (size, created) refused under block
+        self._gap_s: float | None = None  # the gap to the next arrival, once drawn
         if self.poisson:
             first = float(rng.exponential(self.period_s))
         else:
@@ -55,23 +59,32 @@ class SyntheticSource:
         self._schedule(first)
 
     def _schedule(self, gap_s: float) -> None:
-        if self.env.now + gap_s < self.stop_s:
-            self.env.timeout(gap_s).callbacks.append(self._arrival)
+        at_s = self.env.now + gap_s
+        if at_s < self.stop_s:
+            Wakeup(self.env, at_s, self._arrival, None)
+            self.uploader.expect_call_at(at_s)
 
-    def _arrival(self, _event: simpy.Event) -> None:
-        self._offer(self.next_size(), self.env.now)
+    def _arrival(self, _event: Wakeup) -> None:
+        now = self.env.now
+        self._offer(self.next_size(), now, now)
 
-    def _offer(self, size: int, created: float) -> None:
-        if self.uploader.offer(self.seq, size, created) is Offer.BLOCKED:
+    def _offer(self, size: int, created: float, now: float) -> None:
+        if self._gap_s is None:  # drawn before offering, so the uploader knows when we call next
+            self._gap_s = float(self.rng.exponential(self.period_s)) if self.poisson else self.period_s
+        next_s = now + self._gap_s
+        uploader = self.uploader
+        uploader.expect_call_at(next_s if next_s < self.stop_s else None)
+        if uploader.offer(self.seq, size, created) is BLOCKED:
+            uploader.expect_call_at(None)  # we wait for space instead; the gap is kept for the retry
             self._held = (size, created)
-            self.uploader.space_freed().callbacks.append(self._retry)
+            uploader.space_freed().callbacks.append(self._retry)
             return
+        self._gap_s = None
         self.seq += 1
-        gap = float(self.rng.exponential(self.period_s)) if self.poisson else self.period_s
-        if self.env.now + gap < self.stop_s:
-            self.env.timeout(gap).callbacks.append(self._arrival)
+        if next_s < self.stop_s:
+            Wakeup(self.env, next_s, self._arrival, None)
 
     def _retry(self, _event: simpy.Event) -> None:
         held, self._held = self._held, None
         if held is not None:
-            self._offer(*held)
+            self._offer(*held, self.env.now)

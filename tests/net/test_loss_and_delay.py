@@ -14,17 +14,16 @@ from simulator.net.delay import DelaySampler, pareto_quantile
 from simulator.net.link import Fate, Link
 from simulator.net.loss import BernoulliModel, GilbertElliottModel
 from simulator.net.outages import merge_windows, outage_windows, random_on_off_windows
-from simulator.net.random_stream import uniform_stream
 
 
-def _stream(seed=0):
-    return uniform_stream(np.random.default_rng(seed))
+def _rng(seed=0):
+    return np.random.default_rng(seed)
 
 
 @pytest.mark.parametrize("p,r,bad,good", [(0.05, 0.3, 1.0, 0.0), (0.01, 0.5, 0.8, 0.02), (0.2, None, 1.0, 0.0)])
 def test_gilbert_elliott_stationary_loss_rate(p, r, bad, good):
     cfg = GilbertElliottLoss(p=p, r=r, loss_in_bad=bad, loss_in_good=good)
-    model = GilbertElliottModel(cfg.p, cfg.r_effective, cfg.loss_in_bad, cfg.loss_in_good, _stream(1))
+    model = GilbertElliottModel(cfg.p, cfg.r_effective, cfg.loss_in_bad, cfg.loss_in_good, _rng(1))
     n = 400_000
     lost = sum(model.lost(1) for _ in range(n))
     pi_bad = p / (p + cfg.r_effective)
@@ -40,15 +39,15 @@ def test_gilbert_elliott_default_r_is_one_minus_p():
 def test_gilbert_elliott_packet_closed_form_matches_packet_by_packet():
     """A message of n packets lost iff any packet is: the matrix form equals n single steps."""
     p, r, bad, good, n, trials = 0.02, 0.25, 0.9, 0.01, 20, 40_000
-    closed = GilbertElliottModel(p, r, bad, good, _stream(2))
-    stepwise = GilbertElliottModel(p, r, bad, good, _stream(3))
+    closed = GilbertElliottModel(p, r, bad, good, _rng(2))
+    stepwise = GilbertElliottModel(p, r, bad, good, _rng(3))
     lost_closed = sum(closed.lost(n) for _ in range(trials)) / trials
     lost_steps = sum(any([stepwise.lost(1) for _ in range(n)]) for _ in range(trials)) / trials
     assert lost_closed == pytest.approx(lost_steps, abs=0.015)
 
 
 def test_bernoulli_packet_loss_is_one_minus_survival_of_all_packets():
-    model = BernoulliModel(0.01, _stream(4))
+    model = BernoulliModel(0.01, _rng(4))
     trials = 50_000
     lost = sum(model.lost(50) for _ in range(trials)) / trials
     assert lost == pytest.approx(1 - 0.99**50, abs=0.01)
@@ -65,7 +64,7 @@ def test_loss_unit_packet_loses_large_messages_more_often():
 
 
 def test_uniform_jitter_is_netem_default_range():
-    sampler = DelaySampler(0.3, 0.1, JitterDistribution.UNIFORM, 0.0, _stream(5))
+    sampler = DelaySampler(0.3, 0.1, JitterDistribution.UNIFORM, 0.0, _rng(5))
     samples = np.array([sampler.sample() for _ in range(50_000)])
     assert samples.min() >= 0.2 and samples.max() < 0.4
     assert samples.mean() == pytest.approx(0.3, abs=0.002)
@@ -73,10 +72,10 @@ def test_uniform_jitter_is_netem_default_range():
 
 
 def test_normal_and_pareto_jitter_are_centred_on_the_delay():
-    normal = DelaySampler(1.0, 0.1, JitterDistribution.NORMAL, 0.0, _stream(6))
+    normal = DelaySampler(1.0, 0.1, JitterDistribution.NORMAL, 0.0, _rng(6))
     ns = np.array([normal.sample() for _ in range(50_000)])
     assert ns.mean() == pytest.approx(1.0, abs=0.003) and ns.std() == pytest.approx(0.1, rel=0.03)
-    pareto = DelaySampler(1.0, 0.1, JitterDistribution.PARETO, 0.0, _stream(7))
+    pareto = DelaySampler(1.0, 0.1, JitterDistribution.PARETO, 0.0, _rng(7))
     ps = np.array([pareto.sample() for _ in range(100_000)])
     assert ps.mean() == pytest.approx(1.0, abs=0.005)
     assert ps.min() >= 1.0 - 0.1 * 2 / 3 - 1e-9  # netem's table starts at (1 - 1.5) * 4/3
@@ -84,10 +83,10 @@ def test_normal_and_pareto_jitter_are_centred_on_the_delay():
 
 
 def test_negative_delays_are_clamped_and_correlation_narrows_the_spread():
-    wide = DelaySampler(0.01, 0.1, JitterDistribution.NORMAL, 0.0, _stream(8))
+    wide = DelaySampler(0.01, 0.1, JitterDistribution.NORMAL, 0.0, _rng(8))
     assert min(wide.sample() for _ in range(5000)) == 0.0
-    independent = DelaySampler(0.3, 0.2, JitterDistribution.UNIFORM, 0.0, _stream(9))
-    correlated = DelaySampler(0.3, 0.2, JitterDistribution.UNIFORM, 0.75, _stream(9))
+    independent = DelaySampler(0.3, 0.2, JitterDistribution.UNIFORM, 0.0, _rng(9))
+    correlated = DelaySampler(0.3, 0.2, JitterDistribution.UNIFORM, 0.75, _rng(9))
     a = np.array([independent.sample() for _ in range(20_000)])
     b = np.array([correlated.sample() for _ in range(20_000)])
     assert b.std() < a.std() * 0.6
