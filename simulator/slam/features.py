@@ -10,11 +10,14 @@ retried with a lower FAST threshold.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from operator import attrgetter
 
 import cv2
 import numpy as np
 
 from simulator.slam.frontend_config import FrontendConfig
+
+_RESPONSE, _OCTAVE = attrgetter("response"), attrgetter("octave")  # of a cv2.KeyPoint
 
 
 @dataclass
@@ -91,9 +94,9 @@ class OrbExtractor:
         if descriptors is None or not keypoints:
             return Features.empty()
         uv = np.asarray(cv2.KeyPoint.convert(keypoints), dtype=np.float32).reshape(-1, 2)
-        attrs = np.array([(kp.response, kp.octave) for kp in keypoints], dtype=np.float64).reshape(-1, 2)
-        response = attrs[:, 0].astype(np.float32)
-        octave = attrs[:, 1].astype(np.int32)
+        # np.fromiter over attrgetter: half the cost of building a list of tuples first
+        response = np.fromiter(map(_RESPONSE, keypoints), np.float32, len(keypoints))
+        octave = np.fromiter(map(_OCTAVE, keypoints), np.int32, len(keypoints))
         height, width = gray.shape[:2]
         keep = bucket_select(uv, response, width, height, cfg.grid_cols, cfg.grid_rows, cfg.n_features)
         return Features(uv[keep], np.ascontiguousarray(descriptors[keep], dtype=np.uint8), octave[keep])

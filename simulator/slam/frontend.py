@@ -246,17 +246,16 @@ class Frontend:
     # ------------------------------------------------------------------ internals
     def _project_window(self, T_cw: np.ndarray, points_w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         Xc = points_w @ T_cw[:3, :3].T + T_cw[:3, 3]
-        front = Xc[:, 2] > self.config.min_depth_m
-        idx = np.flatnonzero(front)
-        uv = self.intrinsics.project(Xc[idx])
+        idx = np.flatnonzero(Xc[:, 2] > self.config.min_depth_m)
+        uv = self.intrinsics.project(np.take(Xc, idx, axis=0))  # np.take: row fancy-indexing is slower
         margin = 2.0
-        inside = (
+        inside = np.flatnonzero(
             (uv[:, 0] >= -margin)
             & (uv[:, 0] < self.intrinsics.width + margin)
             & (uv[:, 1] >= -margin)
             & (uv[:, 1] < self.intrinsics.height + margin)
         )
-        return uv[inside], idx[inside]
+        return np.take(uv, inside, axis=0), np.take(idx, inside)
 
     def _guided(self, T_cw: np.ndarray, feats: Features, radius: float, work: TrackingWork) -> Matches:
         cfg = self.config

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+_NO_DISTANCE = np.iinfo(np.int32).max  # "second-best distance" of a query with one candidate
+
 
 @dataclass
 class Matches:
@@ -26,8 +28,16 @@ class Matches:
 
 def hamming(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise Hamming distance between (K, 32) uint8 descriptor arrays."""
-    x = np.ascontiguousarray(a).view(np.uint64) ^ np.ascontiguousarray(b).view(np.uint64)
-    return np.bitwise_count(x).sum(axis=1, dtype=np.int32)
+    return hamming_rows(a, np.arange(len(a)), b, np.arange(len(b)))
+
+
+def hamming_rows(a: np.ndarray, ai: np.ndarray, b: np.ndarray, bi: np.ndarray) -> np.ndarray:
+    """Hamming distances between rows a[ai] and b[bi] of (N, 32) uint8 descriptor arrays, as int32."""
+    # as 4 x uint64 (8x fewer elements than 32 x uint8); np.take, since row fancy-indexing is slow
+    x = np.take(np.ascontiguousarray(a).view(np.uint64), ai, axis=0)
+    x ^= np.take(np.ascontiguousarray(b).view(np.uint64), bi, axis=0)
+    bits = np.bitwise_count(x)  # (K, 4) uint8, each <= 64
+    return bits[:, 0] + bits[:, 1].astype(np.int32) + bits[:, 2] + bits[:, 3]
 
 
 def _one_to_one(feat: np.ndarray, mp: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -40,35 +50,43 @@ def _one_to_one(feat: np.ndarray, mp: np.ndarray, dist: np.ndarray) -> tuple[np.
 
 
 def radius_pairs(query_uv: np.ndarray, points_uv: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """All (query i, point j) with |query_uv[i] - points_uv[j]| < radius, via a uniform cell grid."""
+    """All (query i, point j) with |query_uv[i] - points_uv[j]| < radius, sorted by query, via a cell grid.
+
+    Cells are `radius` wide, so the candidates of a query are the points in the 3x3 cells around it:
+    three runs of points, since the cells of a grid row are consecutive in cell order.
+    """
     if len(query_uv) == 0 or len(points_uv) == 0:
         z = np.zeros(0, np.int64)
         return z, z.copy()
-    lo = np.minimum(query_uv.min(axis=0), points_uv.min(axis=0)) - 1.5 * radius  # every cell index >= 1
-    pc = np.floor((points_uv - lo) / radius).astype(np.int64)
-    qc = np.floor((query_uv - lo) / radius).astype(np.int64)
-    ncols = int(max(pc[:, 0].max(), qc[:, 0].max())) + 3
-    nrows = int(max(pc[:, 1].max(), qc[:, 1].max())) + 3
-    pcell = pc[:, 1] * ncols + pc[:, 0]
+    # 1-D columns throughout: reductions over and fancy indexing into (N, 2) arrays are several times slower
+    qu, qv = np.ascontiguousarray(query_uv[:, 0]), np.ascontiguousarray(query_uv[:, 1])
+    pu, pv = np.ascontiguousarray(points_uv[:, 0]), np.ascontiguousarray(points_uv[:, 1])
+    u0 = min(qu.min(), pu.min()) - 1.5 * radius  # every cell index >= 1: a one-cell margin on every side
+    v0 = min(qv.min(), pv.min()) - 1.5 * radius
+    ncols = int((max(qu.max(), pu.max()) - u0) / radius) + 3
+    nrows = int((max(qv.max(), pv.max()) - v0) / radius) + 3
+
+    def cell(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return np.floor((v - v0) / radius).astype(np.int64) * ncols + np.floor((u - u0) / radius).astype(np.int64)
+
+    pcell = cell(pu, pv)
     order = np.argsort(pcell, kind="stable")
     cell_start = np.zeros(ncols * nrows + 1, np.int64)
     np.cumsum(np.bincount(pcell, minlength=ncols * nrows), out=cell_start[1:])
-    # the 3x3 block of cells around every query at once (the grid has a one-cell margin on every side)
-    base = qc[:, 1] * ncols + qc[:, 0]
-    offsets = np.array([dy * ncols + dx for dy in (-1, 0, 1) for dx in (-1, 0, 1)], np.int64)
-    cells = (base[:, None] + offsets[None, :]).reshape(-1)
-    start = cell_start[cells]
-    count = cell_start[cells + 1] - start
+    left = (cell(qu, qv)[:, None] + np.array([-ncols - 1, -1, ncols - 1])).reshape(-1)  # first cell of each row
+    start = cell_start[left]
+    count = cell_start[left + 3] - start
     total = int(count.sum())
     if total == 0:
         z = np.zeros(0, np.int64)
         return z, z.copy()
-    qi = np.repeat(np.repeat(np.arange(len(query_uv)), len(offsets)), count)
-    within = np.arange(total) - np.repeat(np.cumsum(count) - count, count)
-    pj = order[np.repeat(start, count) + within]
-    d2 = np.sum((query_uv[qi] - points_uv[pj]) ** 2, axis=1)
-    keep = d2 < radius * radius
-    return qi[keep], pj[keep]
+    qi = np.repeat(np.arange(len(query_uv)), count.reshape(-1, 3).sum(axis=1))
+    # the k-th candidate of run b is order[start[b] + k]: shift every output slot by start - first slot of its run
+    pj = np.take(order, np.arange(total) + np.repeat(start - (np.cumsum(count) - count), count))
+    du = np.take(qu, qi) - np.take(pu, pj)
+    dv = np.take(qv, qi) - np.take(pv, pj)
+    keep = np.flatnonzero(du * du + dv * dv < radius * radius)
+    return np.take(qi, keep), np.take(pj, keep)
 
 
 def guided_match(
@@ -89,28 +107,20 @@ def guided_match(
     qi, fj = radius_pairs(proj_uv, feat_uv.astype(np.float64), radius_px)
     if len(qi) == 0:
         return Matches.empty()
-    mp = map_idx[qi]
-    # gather descriptors as 4 x uint64 (8x fewer elements to index than 32 x uint8)
-    map64 = np.ascontiguousarray(map_desc).view(np.uint64)
-    feat64 = np.ascontiguousarray(feat_desc).view(np.uint64)
-    dist = np.bitwise_count(map64[mp] ^ feat64[fj]).sum(axis=1, dtype=np.int32)
-    # one sort by (query, distance, feature): a unique int64 key is faster than lexsort
-    key = (qi * 512 + dist) * (len(feat_uv) + 1) + fj
-    order = np.argsort(key)
-    qi, fj, mp, dist = qi[order], fj[order], mp[order], dist[order]
-    first = np.ones(len(qi), bool)
-    first[1:] = qi[1:] != qi[:-1]
-    best = np.flatnonzero(first)
-    has_second = np.zeros(len(best), bool)
-    nxt = best + 1
-    in_range = nxt < len(qi)
-    has_second[in_range] = qi[nxt[in_range]] == qi[best[in_range]]
-    second = np.full(len(best), np.iinfo(np.int32).max, np.int64)
-    second[has_second] = dist[nxt[has_second]]
-    ok = (dist[best] <= max_hamming) & (dist[best] < ratio * second)
-    sel = best[ok]
+    mp = np.take(map_idx, qi)
+    dist = hamming_rows(map_desc, mp, feat_desc, fj)
+    # per query (pairs are grouped by query): best distance, how often it occurs, second-best distance
+    start = np.flatnonzero(np.concatenate(([True], qi[1:] != qi[:-1])))
+    size = np.diff(np.append(start, len(qi)))
+    best = np.minimum.reduceat(dist, start)
+    is_best = dist == np.repeat(best, size)
+    n_best = np.add.reduceat(is_best.astype(np.int32), start)
+    second = np.minimum.reduceat(np.where(is_best, _NO_DISTANCE, dist), start)
+    # a tie for the best fails the ratio test (ratio <= 1), so every accepted query has a unique best
+    ok = (best <= max_hamming) & (n_best == 1) & (best < ratio * second)
+    sel = np.flatnonzero(is_best & np.repeat(ok, size))
     f, m, d = _one_to_one(fj[sel], mp[sel], dist[sel])
-    return Matches(f, m, d, len(order))
+    return Matches(f, m, d, len(qi))
 
 
 def brute_force_match(feat_desc: np.ndarray, map_desc: np.ndarray, max_hamming: int, ratio: float) -> Matches:

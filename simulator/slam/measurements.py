@@ -23,9 +23,8 @@ class DepthSampler:
         self.max_inv_residual = max_inv_residual
         self.radius = patch_radius_px
         dv, du = np.mgrid[-patch_radius_px : patch_radius_px + 1, -patch_radius_px : patch_radius_px + 1]
-        self._dv, self._du = dv.reshape(-1), du.reshape(-1)
-        design = np.stack([np.ones(dv.size), self._du, self._dv], axis=1)
-        self._projector = (np.linalg.pinv(design).T @ design.T).T  # patch -> its plane fit, (P, P)
+        self._design = np.stack([np.ones(dv.size), du.reshape(-1), dv.reshape(-1)])  # (3, P): 1, du, dv
+        self._fit = np.linalg.pinv(self._design.T)  # (3, P): patch -> plane coefficients (least squares)
 
     def sample(self, uv: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
         """Depth [m] at pixel positions `uv` (N, 2); 0 where missing, out of range or on an edge."""
@@ -37,13 +36,16 @@ class DepthSampler:
         z = depth_m[v, u].astype(np.float64)
         ok = np.isfinite(z) & (z >= self.min_depth_m) & (z <= self.max_depth_m)
         if self.radius > 0:
-            pv = np.clip(v[:, None] + self._dv[None, :], 0, h - 1)
-            pu = np.clip(u[:, None] + self._du[None, :], 0, w - 1)
-            patch = depth_m[pv, pu].astype(np.float64)
+            side = np.arange(-self.radius, self.radius + 1)
+            rows = np.clip(v[:, None] + side, 0, h - 1) * w
+            cols = np.clip(u[:, None] + side, 0, w - 1)
+            pixels = (rows[:, :, None] + cols[:, None, :]).reshape(len(uv), -1)  # row-major, as the design
+            patch = np.take(depth_m.reshape(-1), pixels).astype(np.float64)
             valid = patch > 0
-            inv = np.where(valid, 1.0 / np.where(valid, patch, 1.0), 0.0)
-            residual = inv - inv @ self._projector.T
-            ok &= valid.all(axis=1) & (np.abs(residual).max(axis=1) <= self.max_inv_residual)
+            inv = 1.0 / np.where(valid, patch, np.inf)  # 0 where depth is missing
+            # einsum, not @: OpenBLAS would start threads for (N, P) x (P, 3), which then spin on the other core
+            plane = np.einsum("nk,kp->np", np.einsum("np,kp->nk", inv, self._fit), self._design)
+            ok &= valid.all(axis=1) & (np.abs(inv - plane).max(axis=1) <= self.max_inv_residual)
         return np.where(ok, z, 0.0)
 
 

@@ -10,6 +10,7 @@ after each round the inliers are re-classified by chi-square (5.991 for 2 dof, 7
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -17,6 +18,11 @@ import numpy as np
 
 CHI2_MONO = 5.991
 CHI2_STEREO = 7.815
+# Gauss-Newton stops when the twist update is smaller [rad, m]. The robust iterations shrink the update ~10x
+# per step, so the pose is then within ~1e-6 of the fixed point, far below the frontend's error (~1 cm).
+STEP_TOLERANCE = 1e-5
+_I3 = np.eye(3)
+_I6 = np.eye(6)
 
 
 def to_rvec_tvec(T_cw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -31,24 +37,31 @@ def from_rvec_tvec(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
     return T
 
 
+def _i_k_k2(p: float, q: float, w: list[float], theta2: float) -> list[list[float]]:
+    """Rows of I + p K + q K^2 with K = [w]x (so K^2 = w w^T - |w|^2 I)."""
+    x, y, z = w
+    return [
+        [1.0 + q * (x * x - theta2), q * x * y - p * z, q * x * z + p * y],
+        [q * x * y + p * z, 1.0 + q * (y * y - theta2), q * y * z - p * x],
+        [q * x * z - p * y, q * y * z + p * x, 1.0 + q * (z * z - theta2)],
+    ]
+
+
 def se3_exp(xi: np.ndarray) -> np.ndarray:
-    """exp of a twist [omega, v] -> 4x4 (first-order translation is fine for small GN steps)."""
-    omega, v = xi[:3], xi[3:]
-    theta = float(np.linalg.norm(omega))
-    K = np.array([[0.0, -omega[2], omega[1]], [omega[2], 0.0, -omega[0]], [-omega[1], omega[0], 0.0]])
-    if theta < 1e-10:
-        R = np.eye(3) + K
-        V = np.eye(3) + 0.5 * K
+    """exp of a twist [omega, v] -> 4x4: R = I + a K + b K^2, t = (I + b K + c K^2) v with K = [omega]x.
+
+    In python floats: for 3x3 matrices numpy's per-call cost is several times the arithmetic.
+    """
+    w, v = [float(e) for e in xi[:3]], [float(e) for e in xi[3:]]
+    theta2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    if theta2 < 1e-20:
+        R, V = _i_k_k2(1.0, 0.0, w, theta2), _i_k_k2(0.5, 0.0, w, theta2)  # first order
     else:
-        a = np.sin(theta) / theta
-        b = (1.0 - np.cos(theta)) / theta**2
-        c = (1.0 - a) / theta**2
-        R = np.eye(3) + a * K + b * K @ K
-        V = np.eye(3) + b * K + c * K @ K
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = V @ v
-    return T
+        theta = math.sqrt(theta2)
+        a, b = math.sin(theta) / theta, (1.0 - math.cos(theta)) / theta2
+        R, V = _i_k_k2(a, b, w, theta2), _i_k_k2(b, (1.0 - a) / theta2, w, theta2)
+    t = [row[0] * v[0] + row[1] * v[1] + row[2] * v[2] for row in V]
+    return np.array([R[0] + [t[0]], R[1] + [t[1]], R[2] + [t[2]], [0.0, 0.0, 0.0, 1.0]])
 
 
 @dataclass
@@ -110,6 +123,63 @@ class RefineResult:
     iterations: int
 
 
+@dataclass
+class _Correspondences:
+    """Per-match constants of the refinement, coordinates as rows (k, n) so every slice is contiguous."""
+
+    points_w: np.ndarray  # (3, n) world points
+    offset_px: np.ndarray  # (2, n) principal point - measured pixel
+    disparity_px: np.ndarray  # (n,) measured bf / z, 0 without depth
+    bf_px_m: np.ndarray  # (n,) bf where the depth was measured, else 0 (no disparity residual)
+    inv_sigma: np.ndarray  # (n,) 1 / pixel sigma of the feature's pyramid level
+    huber: np.ndarray  # (n,) Huber threshold of the whitened residual norm (2 or 3 dof)
+    chi2_max: np.ndarray  # (n,) inlier threshold of the whitened squared residual
+    focal_px: np.ndarray  # (2, 1) fx, fy
+
+    def subset(self, mask: np.ndarray) -> _Correspondences:
+        return _Correspondences(
+            self.points_w[:, mask], self.offset_px[:, mask], self.disparity_px[mask], self.bf_px_m[mask],
+            self.inv_sigma[mask], self.huber[mask], self.chi2_max[mask], self.focal_px,
+        )
+
+    def residuals(self, T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(camera points (3, n), inverse depth (n,) with 0 behind the camera, residuals (u, v, d) (3, n) [px])."""
+        Xc = T[:3, :3] @ self.points_w + T[:3, 3:]
+        zi = np.divide(1.0, Xc[2], out=np.zeros(Xc.shape[1]), where=Xc[2] > 1e-3)
+        r = np.empty_like(Xc)
+        r[:2] = self.focal_px * Xc[:2] * zi + self.offset_px
+        r[2] = self.bf_px_m * zi - self.disparity_px
+        return Xc, zi, r
+
+    def inliers(self, T: np.ndarray) -> np.ndarray:
+        """Chi-square test of every match in front of the camera."""
+        _, zi, r = self.residuals(T)
+        chi2 = np.einsum("kn,kn->n", r, r) * (self.inv_sigma * self.inv_sigma)
+        return (chi2 < self.chi2_max) & (zi > 0)
+
+    def normal_equations(self, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """H = J^T W J and g = J^T W r of the Huber-weighted, whitened residuals (left-perturbation twist).
+
+        A point behind the camera has inverse depth 0, so its Jacobian rows are 0 and it adds nothing.
+        """
+        Xc, zi, r = self.residuals(T)
+        err = np.sqrt(np.einsum("kn,kn->n", r, r)) * self.inv_sigma  # whitened residual norm
+        w = np.minimum(1.0, self.huber / np.maximum(err, 1e-12)) * (self.inv_sigma * self.inv_sigma)
+        # Jacobian (twist [omega, v], residual (u, v, d), n): rows [Xc x dX, dX] with dX = d(u, v, d)/d(Xc)
+        J = np.zeros((6, 3, len(zi)))
+        dX = J[3:]  # (coordinate, residual, n), also the translation block
+        fz = self.focal_px * zi
+        dX[0, 0], dX[1, 1] = fz
+        dX[2, :2] = -fz * Xc[:2] * zi
+        dX[2, 2] = -self.bf_px_m * zi * zi
+        x, y, z = Xc
+        J[0] = y * dX[2] - z * dX[1]
+        J[1] = z * dX[0] - x * dX[2]
+        J[2] = x * dX[1] - y * dX[0]
+        JW = (J * w).reshape(6, -1)
+        return JW @ J.reshape(6, -1).T, JW @ r.reshape(-1)
+
+
 def refine_pose(
     T_cw: np.ndarray,
     points_w: np.ndarray,
@@ -123,63 +193,38 @@ def refine_pose(
     iterations: int,
 ) -> RefineResult:
     """Robust motion-only refinement of T_cw over all matches (see module docstring)."""
-    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
-    bf = baseline_m * fx
+    bf = baseline_m * float(K[0, 0])
     has_depth = (depth_meas_m > 0) & (bf > 0)
-    inv_sigma = 1.0 / sigma_px
+    matches = _Correspondences(
+        points_w=np.ascontiguousarray(points_w.T, np.float64),
+        offset_px=K[:2, 2:] - uv.T,
+        disparity_px=np.where(has_depth, bf / np.where(has_depth, depth_meas_m, 1.0), 0.0),
+        bf_px_m=np.where(has_depth, bf, 0.0),
+        inv_sigma=1.0 / sigma_px,
+        huber=np.where(has_depth, math.sqrt(CHI2_STEREO), math.sqrt(CHI2_MONO)),
+        chi2_max=np.where(has_depth, CHI2_STEREO, CHI2_MONO),
+        focal_px=np.array([[K[0, 0]], [K[1, 1]]]),
+    )
     use = initial_inliers.copy()
     T = T_cw.copy()
     total_its = 0
-    huber_mono = np.sqrt(CHI2_MONO)
-    huber_stereo = np.sqrt(CHI2_STEREO)
-    d_meas = np.where(has_depth, bf / np.where(has_depth, depth_meas_m, 1.0), 0.0)
     for _ in range(rounds):
         if use.sum() < 4:
             break
-        P, s, q, hd, dm = points_w[use], inv_sigma[use], uv[use], has_depth[use], d_meas[use]
-        thr = np.where(hd, huber_stereo, huber_mono)
-        n = len(P)
-        J = np.zeros((3, n, 6))  # rows d(u, v, d)/d(twist [omega, v]) = [Xc x dX, dX], dX = d(u, v, d)/d(Xc)
-        R = np.empty((3, n))  # raw residuals [px]
+        inliers = matches.subset(use)
         for _ in range(iterations):
             total_its += 1
-            Xc = P @ T[:3, :3].T + T[:3, 3]
-            x, y, z = Xc[:, 0], Xc[:, 1], Xc[:, 2]
-            valid = z > 1e-3
-            zi = 1.0 / np.where(valid, z, 1.0)
-            zi2 = zi * zi
-            R[0] = fx * x * zi + cx - q[:, 0]
-            R[1] = fy * y * zi + cy - q[:, 1]
-            R[2] = np.where(hd, bf * zi - dm, 0.0)
-            err = np.sqrt(np.einsum("kn,kn->n", R, R)) * s  # whitened residual norm
-            w = np.where(err <= thr, 1.0, thr / np.maximum(err, 1e-12)) * valid
-            a, c = fx * zi, -fx * x * zi2
-            b, e = fy * zi, -fy * y * zi2
-            g = -bf * zi2 * hd
-            J[0, :, 0], J[0, :, 1], J[0, :, 2], J[0, :, 3], J[0, :, 5] = y * c, z * a - x * c, -y * a, a, c
-            J[1, :, 0], J[1, :, 1], J[1, :, 2], J[1, :, 4], J[1, :, 5] = y * e - z * b, -x * e, x * b, b, e
-            J[2, :, 0], J[2, :, 1], J[2, :, 5] = y * g, -x * g, g
-            Jf = J.reshape(3 * n, 6)
-            JtW = Jf.T * np.tile(w * s * s, 3)
-            H = JtW @ Jf
-            grad = JtW @ R.reshape(-1)
-            try:
-                dx = -np.linalg.solve(H + 1e-9 * np.eye(6), grad)
-            except np.linalg.LinAlgError:
+            H, grad = inliers.normal_equations(T)
+            # cv2.solve: a third of np.linalg.solve's per-call cost at 6x6; False if H is singular
+            ok, dx = cv2.solve(H + 1e-9 * _I6, -grad.reshape(6, 1), flags=cv2.DECOMP_CHOLESKY)
+            if not ok:
                 break
+            dx = dx.reshape(6)
             T = se3_exp(dx) @ T
-            if np.linalg.norm(dx) < 1e-6:
+            if np.sqrt(dx @ dx) < STEP_TOLERANCE:
                 break
         # re-classify every match with the refined pose
-        Xc = points_w @ T[:3, :3].T + T[:3, 3]
-        z = Xc[:, 2]
-        valid = z > 1e-3
-        zi = 1.0 / np.where(valid, z, 1.0)
-        eu = (fx * Xc[:, 0] * zi + cx - uv[:, 0]) * inv_sigma
-        ev = (fy * Xc[:, 1] * zi + cy - uv[:, 1]) * inv_sigma
-        ed = np.where(has_depth, (bf * zi - d_meas) * inv_sigma, 0.0)
-        chi2 = eu * eu + ev * ev + ed * ed
-        new_use = valid & (chi2 < np.where(has_depth, CHI2_STEREO, CHI2_MONO))
+        new_use = matches.inliers(T)
         converged = np.array_equal(new_use, use)
         use = new_use
         if converged:

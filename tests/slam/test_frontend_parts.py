@@ -51,6 +51,37 @@ def test_guided_and_brute_force_matching_are_one_to_one_and_correct():
     assert bf.pairs_compared == 200 * 200
 
 
+def guided_match_reference(proj, map_idx, map_desc, feat_uv, feat_desc, radius_px, max_hamming, ratio):
+    """guided_match's rule, one map point at a time: (feature, map point, distance) sorted by feature."""
+    accepted = {}
+    for i, mp in enumerate(map_idx):
+        near = np.flatnonzero(np.linalg.norm(feat_uv - proj[i], axis=1) < radius_px)
+        cands = sorted((cv2.norm(map_desc[mp], feat_desc[j], cv2.NORM_HAMMING), j) for j in near)
+        if not cands:
+            continue
+        d, j = cands[0]
+        second = cands[1][0] if len(cands) > 1 else np.inf
+        if d <= max_hamming and d < ratio * second and (j not in accepted or (d, mp) < accepted[j]):
+            accepted[j] = (d, mp)  # every feature keeps its closest map point (ties: lowest index)
+    return [(j, mp, d) for j, (d, mp) in sorted(accepted.items())]
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10**6), n=st.integers(0, 40), m=st.integers(0, 40), ratio=st.sampled_from([0.5, 0.9, 1.0]))
+def test_guided_match_equals_reference(seed, n, m, ratio):
+    rng = np.random.default_rng(seed)
+    words = rng.integers(0, 256, (3, 32), dtype=np.uint8)  # few distinct descriptors: many distance ties
+    map_desc = words[rng.integers(0, 3, 60)]
+    map_desc[rng.random(60) < 0.5, 0] ^= 1
+    feat_desc = words[rng.integers(0, 3, m)]
+    proj = rng.uniform(0, 60, (n, 2))
+    feat_uv = rng.uniform(0, 60, (m, 2)).astype(np.float32)
+    map_idx = rng.permutation(60)[:n]
+    got = guided_match(proj, map_idx, map_desc, feat_uv, feat_desc, 12.0, 64, ratio)
+    expected = guided_match_reference(proj, map_idx, map_desc, feat_uv, feat_desc, 12.0, 64, ratio)
+    assert list(zip(got.feature_idx.tolist(), got.map_idx.tolist(), got.distance.tolist(), strict=True)) == expected
+
+
 def test_bucket_select_spreads_features():
     rng = np.random.default_rng(3)
     cluster = rng.uniform(0, 50, (500, 2))  # strong corners all in one corner of the image
