@@ -193,8 +193,7 @@ class EdgeUploader:
 
     # --- producer side ------------------------------------------------------------------------
     def offer(self, seq: int, size_bytes: int, created_s: float, payload: object = None) -> Offer:
-        due = self._due
-        if due and due[0][0] <= self.env.now:
+        if self._due:
             self._catch_up()
         if self.queue_bytes + size_bytes <= self.budget_bytes and (
             self.max_count is None or len(self._queue) < self.max_count
@@ -313,8 +312,12 @@ class EdgeUploader:
         if fate is DELIVERED and arrival < deadline:
             # the timer may not be needed: decided at arrival, once the ACK's fate is known;
             # handled at the next call only if that still comes before the deadline
-            own_time = not in_time or next_call is None or next_call >= deadline
-            self._push_network(arrival, _AT_CLOUD, (record, record.payload, False, attempt, deadline), own_time)
+            item = (record, record.payload, False, attempt, deadline)
+            heapq.heappush(self._due, (arrival, next(self._due_order), _AT_CLOUD, item))  # _push_network, inlined
+            if next_call is None or self._ready or self._space_waiter is not None:  # not quiet
+                self._wake_at(arrival)
+            elif not in_time or next_call >= deadline:  # must reach the cloud before the producer calls
+                Wakeup(self.env, arrival, self._woken, None, _NETWORK_PRIORITY)
             return
         if fate is CORRUPTED or fate is DELIVERED:
             wire = (record, record.payload, fate is CORRUPTED, attempt, None)  # the bytes on the wire
@@ -385,8 +388,7 @@ class EdgeUploader:
     def expect_call_at(self, t_s: float | None) -> None:
         """The producer promises to call `offer` again at `t_s` (None: no promise, e.g. it stops or
         is blocked). While a promise stands, work may be deferred to that call (class docstring)."""
-        due = self._due
-        if due and due[0][0] <= self.env.now:
+        if self._due:
             self._catch_up()
         self._next_call_s = t_s
         if t_s is None:
