@@ -243,7 +243,7 @@ class EdgeUploader:
         queue = self._queue
         queue[seq] = record
         self.queue_bytes += size_bytes
-        now = self.env.now
+        now = self.env._now  # = env.now without the property call (hot path; simpy 4.1, pinned)
         self.trace.append((now, len(queue), self.queue_bytes, self.fixed_bytes))
         if self._in_flight < self.window and not self._ready:
             self._send(record, now)  # the common case: straight onto the link
@@ -287,7 +287,7 @@ class EdgeUploader:
     # --- sending ---------------------------------------------------------------------------------
     def _pump(self) -> None:
         ready, queue = self._ready, self._queue
-        now = self.env.now
+        now = self.env._now  # = env.now (hot path)
         while self._in_flight < self.window and ready:
             record = queue.get(heapq.heappop(ready))
             if record is not None and not record.in_flight:  # else released or dropped meanwhile
@@ -332,7 +332,7 @@ class EdgeUploader:
 
     def _arm(self, deadline: float) -> None:
         self._timer_at = deadline
-        Wakeup(self.env, max(deadline, self.env.now), self._timer_fired, deadline, _TIMER_PRIORITY)
+        Wakeup(self.env, max(deadline, self.env._now), self._timer_fired, deadline, _TIMER_PRIORITY)
 
     def _reach_cloud(
         self, now: float, record: KeyframeRecord, payload: object, corrupted: bool, attempt: int, deadline: float | None
@@ -353,7 +353,7 @@ class EdgeUploader:
             return  # superseded by an earlier deadline that re-armed the timer
         if self._due:
             self._catch_up()
-        now = self.env.now
+        now = self.env._now  # = env.now (hot path)
         deadlines = self._deadlines
         expired = False
         while deadlines and deadlines[0][0] <= now:
@@ -431,7 +431,7 @@ class EdgeUploader:
 
     def _catch_up(self) -> None:
         """Process what the network has brought by now, in time order, each at its own time."""
-        due, now = self._due, self.env.now
+        due, now = self._due, self.env._now  # = env.now (hot path)
         while due and due[0][0] <= now:
             at_s, _, kind, item = heapq.heappop(due)
             if kind == _AT_CLOUD:

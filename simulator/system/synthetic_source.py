@@ -65,7 +65,7 @@ class SyntheticSource:
             self.uploader.expect_call_at(at_s)
 
     def _arrival(self, _event: Wakeup) -> None:
-        now = self.env.now
+        now = self.env._now  # = env.now without the property call (hot path; simpy 4.1, pinned)
         self._offer(self.next_size(), now, now)
 
     def _offer(self, size: int, created: float, now: float) -> None:
