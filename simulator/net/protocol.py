@@ -556,40 +556,32 @@ class CloudReceiver:
 
     def deliver(self, record: KeyframeRecord, payload: object, corrupted: bool, now: float) -> float | None:
         """A copy arrived at `now`. Returns when an intact ACK sent at once will reach the edge, else None."""
-        agent_stats = self.per_agent[record.agent]
-        agent_stats.received += 1
-        if corrupted:
-            if self._ingest is None:
-                agent_stats.malformed += 1
-                return None
-        else:
-            key = (record.agent, record.seq)
-            if key in self.inserted:
-                return self._duplicate(record, now)
-            if self._ingest is None:  # link-only: insert on arrival (the common case of _ingested, inlined)
-                self.inserted.add(key)
-                record.inserted_s = now
-                agent_stats.inserted += 1
-                return self.send_ack(record.agent, record.seq, now)
-        assert self._ingest is not None
+        self.per_agent[record.agent].received += 1
+        if self._ingest is None:  # link-only: insert on arrival
+            return self._insert_once(record, not corrupted, now)
+        if not corrupted and (record.agent, record.seq) in self.inserted:
+            return self._duplicate(record, now)  # known already: re-ACK without decoding it again
         self._ingest(record, payload, corrupted, self._ingested)
         return None
 
     def _ingested(self, record: KeyframeRecord, ok: bool) -> None:
-        """The ingest hook is done with a copy (system mode): insert it once and ACK, or count it."""
+        """The ingest hook is done with a copy (system mode)."""
+        self._insert_once(record, ok, self.env.now)
+
+    def _insert_once(self, record: KeyframeRecord, ok: bool, now: float) -> float | None:
+        """Insert a good copy once and ACK it (re-ACK a duplicate), or count it as malformed.
+        Returns when an intact ACK will reach the edge, else None."""
         agent_stats = self.per_agent[record.agent]
         if not ok:
             agent_stats.malformed += 1
-            return
+            return None
         key = (record.agent, record.seq)
-        now = self.env.now
-        if key in self.inserted:  # two copies were decoding at once
-            self._duplicate(record, now)
-            return
+        if key in self.inserted:  # a lost ACK's resend, or two copies decoding at once
+            return self._duplicate(record, now)
         self.inserted.add(key)
         record.inserted_s = now
         agent_stats.inserted += 1
-        self.send_ack(record.agent, record.seq, now)
+        return self.send_ack(record.agent, record.seq, now)
 
     def _duplicate(self, record: KeyframeRecord, now: float) -> float | None:
         self.per_agent[record.agent].duplicates += 1
