@@ -9,15 +9,16 @@ full (bytes budget or count cap), the queue policy decides, and every drop is co
 Events are one-shot `Wakeup`s with bound-method callbacks, not a process per packet. The
 retransmission timer is armed only for attempts whose intact ACK cannot arrive before the deadline
 (known once the copy reaches the cloud), and what the network brings an agent waits in a
-time-ordered heap until the uploader is next called or must act (EdgeUploader). A link-only round
-trip costs about one event (the source's) instead of four; tests/net/test_deferred_work.py checks
-that the outcome is the same, float for float, as with one event each.
+time-ordered heap until the uploader is next called or must act (EdgeUploader). An instant
+(link-only) cloud that gets an agent's copies in the order sent reacts to each copy when it is
+sent, at the copy's arrival time. A link-only round trip costs about one event (the source's)
+instead of four; tests/net/test_deferred_work.py checks that the outcome is the same, float for
+float, as with one event each.
 """
 
 import heapq
 import itertools
 import math
-from collections import defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 from enum import Enum
@@ -43,6 +44,13 @@ _AT_CLOUD, _AT_EDGE = 0, 1  # kinds of deferred work: a copy reaching the cloud,
 # (SimPy's NORMAL), then the retransmission timer. So an ACK arriving exactly at its deadline is in
 # time, and deferred work (which is processed before the call it waits for) gives the same order.
 _NETWORK_PRIORITY, _TIMER_PRIORITY = 0, 2
+
+
+def agent_rank(agent: int) -> float:
+    """A tie-break in [0, 1), increasing with the agent id, added to an agent's event priorities: so
+    simultaneous events of different agents (on a shared cell) run in agent order, whatever the
+    order their events were created in (which deferred work changes)."""
+    return agent / (agent + 1.0)
 
 
 class DropReason:
@@ -124,6 +132,14 @@ class EdgeUploader:
     space). Then a copy reaching an instant (link-only) cloud before that call and before its ACK
     deadline, and every ACK, are simply processed at that call: the outcome is the same, and a
     link-only round trip costs about one event (the source's) instead of three.
+
+    The copies need not wait at all when the cloud is instant and this agent's copies reach it in
+    the order sent (a rate-limited or jitter-free uplink) before a time the run is sure to reach
+    (`run_reaches_s`): the cloud's state for an agent is that agent's alone, so its reaction to a
+    copy (insert once, the ACK and its fate on the downlink) is computed when the copy is sent, at
+    the copy's arrival time, in the same order as at its own event. Only the ACK joins the heap.
+    Simultaneous events of different agents run in agent order (`agent_rank`), so the order in
+    which events were created, which all this changes, never matters.
     """
 
     def __init__(
@@ -135,6 +151,7 @@ class EdgeUploader:
         deliver: Callable[[KeyframeRecord, object, bool, float], float | None],
         fixed_bytes: int = 0,
         instant_cloud: bool = False,
+        run_reaches_s: float = 0.0,
     ) -> None:
         self.env = env
         self.agent = agent
@@ -165,9 +182,16 @@ class EdgeUploader:
         self._deadlines: list[tuple[float, int, int]] = []  # heap of (deadline, seq, attempt)
         self._timer_at = float("inf")  # when the armed retransmission timer fires
         self._next_call_s: float | None = None  # the producer's promised next call (None: no promise)
-        self._due: list[tuple[float, int, int, tuple[Any, ...]]] = []  # heap of (time_s, order, kind, item)
+        # heap of (time_s, order, kind, *item): ACKs (seq, corrupted), copies (_to_cloud_at_arrival)
+        self._due: list[tuple[Any, ...]] = []
         self._due_order = itertools.count()  # equal times keep the order the work was created in
         self._wake_s = math.inf  # the earliest wake-up scheduled for the network heap
+        # copies reaching the cloud before this time get its reaction computed when sent (see _send):
+        # an instant cloud, copies arriving in the order sent, and a time the run is sure to reach
+        # (link-only: the sources' stop), so no copy is inserted after the run has ended
+        self._react_at_send_before_s = run_reaches_s if instant_cloud and uplink.delivers_in_order else -math.inf
+        rank = agent_rank(agent)  # equal-time events of different agents: in agent order, not creation order
+        self._network_priority, self._timer_priority = _NETWORK_PRIORITY + rank, _TIMER_PRIORITY + rank
 
     # --- memory ---------------------------------------------------------------------------------
     def set_fixed_bytes(self, fixed_bytes: int) -> None:
@@ -192,30 +216,60 @@ class EdgeUploader:
         return self._queue
 
     # --- producer side ------------------------------------------------------------------------
-    def offer(self, seq: int, size_bytes: int, created_s: float, payload: object = None) -> Offer:
+    def offer(
+        self, seq: int, size_bytes: int, created_s: float, payload: object = None, next_call_s: float | None = None
+    ) -> Offer:
+        """Offer a new keyframe. `next_call_s`: when the producer will offer again (None: it
+        promises nothing), as `expect_call_at` states it; given here to save a call per keyframe."""
         if self._due:
             self._catch_up()
-        if self.queue_bytes + size_bytes <= self.budget_bytes and (
-            self.max_count is None or len(self._queue) < self.max_count
+        if next_call_s is None and self._next_call_s is not None:
+            self._next_call_s = None
+            self._wake_for_due()
+        else:
+            self._next_call_s = next_call_s
+        queue = self._queue
+        if self.queue_bytes + size_bytes > self.budget_bytes or (
+            self.max_count is not None and len(queue) >= self.max_count
         ):
-            self._accept(seq, size_bytes, created_s, payload)
-            return ACCEPTED
+            refused = self._when_full(seq, size_bytes, created_s, payload)
+            if refused is not None:
+                return refused
+        # accepted: a new record at the tail of Q_t (_new_record, inlined: one call less per keyframe)
+        record = KeyframeRecord(self.agent, seq, size_bytes, created_s, payload)
+        self.records.append(record)
+        stats = self.stats
+        stats.generated += 1
+        stats.accepted += 1
+        queue[seq] = record
+        self.queue_bytes += size_bytes
+        now = self.env._now  # = env.now without the property call (hot path; simpy 4.1, pinned)
+        self.trace.append((now, len(queue), self.queue_bytes, self.fixed_bytes))
+        if self._in_flight < self.window and not self._ready:
+            self._send(record, now)  # the common case: straight onto the link
+        else:
+            heapq.heappush(self._ready, seq)
+            self._wake_for_due()  # an ACK now frees a slot for this keyframe: it must come on time
+            self._pump()
+        return ACCEPTED
+
+    def _when_full(self, seq: int, size_bytes: int, created_s: float, payload: object) -> Offer | None:
+        """Q_t cannot take the keyframe: apply the policy. None: room was made (drop oldest)."""
         if size_bytes > self.budget_bytes:  # could never fit, whatever the policy
             self._drop(self._new_record(seq, size_bytes, created_s, payload), DropReason.TOO_LARGE)
-            return Offer.DROPPED
+            return DROPPED
         policy = self.config.policy
         if policy is QueuePolicy.BLOCK:
             self.stats.blocked_offers += 1
-            return Offer.BLOCKED
+            return BLOCKED
         if policy is QueuePolicy.DROP_NEWEST:
             self._drop(self._new_record(seq, size_bytes, created_s, payload), DropReason.POLICY_DROP_NEWEST)
-            return Offer.DROPPED
+            return DROPPED
         while not self._fits(size_bytes):  # drop oldest until the new one fits
             oldest = next(iter(self._queue.values()))
             self._remove(oldest)
             self._drop(oldest, DropReason.POLICY_DROP_OLDEST)
-        self._accept(seq, size_bytes, created_s, payload)
-        return Offer.ACCEPTED
+        return None
 
     def refuse(self, seq: int, size_bytes: int, created_s: float, reason: str) -> None:
         """Count a keyframe the producer could not hold (system mode under the block policy)."""
@@ -233,24 +287,6 @@ class EdgeUploader:
         self.records.append(record)
         self.stats.generated += 1
         return record
-
-    def _accept(self, seq: int, size_bytes: int, created_s: float, payload: object) -> None:
-        record = KeyframeRecord(self.agent, seq, size_bytes, created_s, payload)
-        self.records.append(record)
-        stats = self.stats
-        stats.generated += 1
-        stats.accepted += 1
-        queue = self._queue
-        queue[seq] = record
-        self.queue_bytes += size_bytes
-        now = self.env._now  # = env.now without the property call (hot path; simpy 4.1, pinned)
-        self.trace.append((now, len(queue), self.queue_bytes, self.fixed_bytes))
-        if self._in_flight < self.window and not self._ready:
-            self._send(record, now)  # the common case: straight onto the link
-        else:
-            heapq.heappush(self._ready, seq)
-            self._wake_for_due()  # an ACK now frees a slot for this keyframe: it must come on time
-            self._pump()
 
     def _drop(self, record: KeyframeRecord, reason: str) -> None:
         record.dropped_s = self.env.now
@@ -306,23 +342,41 @@ class EdgeUploader:
         if attempt:
             stats.retransmissions += 1
         deadline = now + self._timeouts[attempt if attempt < 64 else 63]
-        # an instant cloud may handle the copy at the producer's next call if that comes first
-        next_call = self._next_call_s if self._instant_cloud else None
-        in_time = next_call is not None and arrival <= next_call
-        if fate is DELIVERED and arrival < deadline:
-            # the timer may not be needed: decided at arrival, once the ACK's fate is known;
-            # handled at the next call only if that still comes before the deadline
-            item = (record, record.payload, False, attempt, deadline)
-            heapq.heappush(self._due, (arrival, next(self._due_order), _AT_CLOUD, item))  # _push_network, inlined
-            if next_call is None or self._ready or self._space_waiter is not None:  # not quiet
-                self._wake_at(arrival)
-            elif not in_time or next_call >= deadline:  # must reach the cloud before the producer calls
-                Wakeup(self.env, arrival, self._woken, None, _NETWORK_PRIORITY)
-            return
-        if fate is CORRUPTED or fate is DELIVERED:
-            wire = (record, record.payload, fate is CORRUPTED, attempt, None)  # the bytes on the wire
-            self._push_network(arrival, _AT_CLOUD, wire, own_time=not in_time)
+        if fate is DELIVERED or fate is CORRUPTED:
+            if arrival < self._react_at_send_before_s:
+                # an instant cloud that gets this agent's copies in the order sent: its reaction
+                # (insert, ACK, the ACK's fate) is known now, computed at the copy's arrival time
+                ack_arrival_s = self._deliver(record, record.payload, fate is CORRUPTED, arrival)
+                if ack_arrival_s is not None and ack_arrival_s < deadline:
+                    return  # an intact ACK comes in time: no timer
+            elif self._to_cloud_at_arrival(record, fate is CORRUPTED, arrival, attempt, deadline):
+                return
         self._watch(deadline, record.seq, attempt)
+
+    def _to_cloud_at_arrival(
+        self, record: KeyframeRecord, corrupted: bool, arrival: float, attempt: int, deadline: float
+    ) -> bool:
+        """The copy reaches the cloud at `arrival` (processed then, in time order). True: the timer
+        is decided there, once the ACK's fate is known (an intact copy arriving before the deadline)."""
+        decide_at_arrival = not corrupted and arrival < deadline
+        # an instant cloud may handle the copy at the producer's next call, if that comes first and
+        # (when the timer waits for it) still before the deadline
+        next_call = self._next_call_s if self._instant_cloud else None
+        at_next_call = (
+            next_call is not None and arrival <= next_call and (not decide_at_arrival or next_call < deadline)
+        )
+        entry = (
+            arrival,
+            next(self._due_order),
+            _AT_CLOUD,
+            record,
+            record.payload,
+            corrupted,
+            attempt,
+            deadline if decide_at_arrival else None,
+        )  # the bytes on the wire, as sent
+        self._push_network(entry, own_time=not at_next_call)
+        return decide_at_arrival
 
     def _watch(self, deadline: float, seq: int, attempt: int) -> None:
         """Retransmit (seq, attempt) at `deadline` unless its ACK came first."""
@@ -332,12 +386,12 @@ class EdgeUploader:
 
     def _arm(self, deadline: float) -> None:
         self._timer_at = deadline
-        Wakeup(self.env, max(deadline, self.env._now), self._timer_fired, deadline, _TIMER_PRIORITY)
+        Wakeup(self.env, max(deadline, self.env._now), self._timer_fired, deadline, self._timer_priority)
 
-    def _reach_cloud(
-        self, now: float, record: KeyframeRecord, payload: object, corrupted: bool, attempt: int, deadline: float | None
-    ) -> None:
-        ack_arrival_s = self._deliver(record, payload, corrupted, now)
+    def _reach_cloud(self, entry: tuple[Any, ...]) -> None:
+        """A copy queued by `_to_cloud_at_arrival` reaches the cloud at its time."""
+        at_s, _, _, record, payload, corrupted, attempt, deadline = entry
+        ack_arrival_s = self._deliver(record, payload, corrupted, at_s)
         if deadline is not None and (ack_arrival_s is None or ack_arrival_s >= deadline):
             self._watch(deadline, record.seq, attempt)  # no intact ACK before the deadline: arm for it
 
@@ -396,7 +450,7 @@ class EdgeUploader:
 
     def ack_on_the_way(self, arrival_s: float, seq: int, corrupted: bool) -> None:
         """The cloud sent an ACK that will arrive at `arrival_s`."""
-        heapq.heappush(self._due, (arrival_s, next(self._due_order), _AT_EDGE, (seq, corrupted)))
+        heapq.heappush(self._due, (arrival_s, next(self._due_order), _AT_EDGE, seq, corrupted))
         if self._next_call_s is None or self._ready or self._space_waiter is not None:  # not quiet (inlined)
             self._wake_at(arrival_s)
 
@@ -405,13 +459,13 @@ class EdgeUploader:
         """Arrivals may wait for the producer's promised call: nothing is waiting on them."""
         return self._next_call_s is not None and not self._ready and self._space_waiter is None
 
-    def _push_network(self, at_s: float, kind: int, item: tuple[Any, ...], own_time: bool) -> None:
-        """Something the network brings at `at_s`; `own_time`: it must be handled then even when quiet."""
-        heapq.heappush(self._due, (at_s, next(self._due_order), kind, item))
-        if self._next_call_s is None or self._ready or self._space_waiter is not None:  # not quiet (inlined)
-            self._wake_at(at_s)
+    def _push_network(self, entry: tuple[Any, ...], own_time: bool) -> None:
+        """Something the network brings at `entry[0]`; `own_time`: it must be handled then even when quiet."""
+        heapq.heappush(self._due, entry)
+        if not self._quiet():
+            self._wake_at(entry[0])
         elif own_time:
-            Wakeup(self.env, at_s, self._woken, None, _NETWORK_PRIORITY)
+            Wakeup(self.env, entry[0], self._woken, None, self._network_priority)
 
     def _wake_for_due(self) -> None:
         """No longer quiet: make sure the heap's next item is handled at its time."""
@@ -421,7 +475,7 @@ class EdgeUploader:
     def _wake_at(self, at_s: float) -> None:
         if at_s < self._wake_s:
             self._wake_s = at_s
-            Wakeup(self.env, at_s, self._woken, at_s, _NETWORK_PRIORITY)
+            Wakeup(self.env, at_s, self._woken, at_s, self._network_priority)
 
     def _woken(self, event: Wakeup) -> None:
         if event.value == self._wake_s:
@@ -433,11 +487,11 @@ class EdgeUploader:
         """Process what the network has brought by now, in time order, each at its own time."""
         due, now = self._due, self.env._now  # = env.now (hot path)
         while due and due[0][0] <= now:
-            at_s, _, kind, item = heapq.heappop(due)
-            if kind == _AT_CLOUD:
-                self._reach_cloud(at_s, *item)  # may send an ACK: it joins the heap in time order
+            entry = heapq.heappop(due)
+            if entry[2] == _AT_EDGE:  # (time, order, kind, seq, corrupted)
+                self._apply_ack(entry[3], entry[4], entry[0])
             else:
-                self._apply_ack(item[0], item[1], at_s)
+                self._reach_cloud(entry)  # may send an ACK: it joins the heap in time order
         if due and (self._next_call_s is None or self._ready or self._space_waiter is not None):  # not quiet
             self._wake_at(due[0][0])
 
@@ -454,7 +508,7 @@ class EdgeUploader:
             return
         stats.acks_received += 1
         queue = self._queue
-        record = queue.get(seq)
+        record = queue.pop(seq, None)  # released (the common case of _remove, inlined: one call less per keyframe)
         if record is None:
             stats.duplicate_acks += 1
             return
@@ -463,8 +517,6 @@ class EdgeUploader:
         if self._adaptive and len(record.attempt_times) == 1:  # Karn: only unambiguous samples
             self._update_rto(now - record.attempt_times[0])
         stats.acked += 1
-        # release (the common case of _remove, inlined: one call less per keyframe)
-        del queue[seq]
         self.queue_bytes -= record.size_bytes
         if record.in_flight:
             record.in_flight = False
@@ -517,13 +569,89 @@ class ReceiverStats:
 Ingest = Callable[[KeyframeRecord, object, bool, Callable[[KeyframeRecord, bool], None]], None]
 
 
+class AgentInbox:
+    """The cloud's protocol state for one agent: the seqs it inserted, its counters, its ACK downlink.
+    An agent's inbox is touched by that agent's copies only (so an instant cloud's reaction to a
+    copy can be computed when it is sent: EdgeUploader._send)."""
+
+    __slots__ = (
+        "_ack_bytes",
+        "_ack_delay_s",
+        "_ingest",
+        "_transmit",
+        "_uploaders",
+        "agent",
+        "env",
+        "inserted",
+        "stats",
+    )
+
+    def __init__(
+        self,
+        env: simpy.Environment,
+        agent: int,
+        downlink: Link,
+        uploaders: dict[int, EdgeUploader],
+        ingest: Ingest | None,
+        ack_bytes: int,
+        ack_delay_s: float,
+    ) -> None:
+        self.env = env
+        self.agent = agent
+        self.stats = ReceiverStats()
+        self.inserted: set[int] = set()
+        self._transmit = downlink.transmit
+        self._uploaders = uploaders
+        self._ingest = ingest
+        self._ack_bytes = ack_bytes
+        self._ack_delay_s = ack_delay_s
+
+    def deliver(self, record: KeyframeRecord, payload: object, corrupted: bool, now: float) -> float | None:
+        """A copy arrived at `now`. Returns when an intact ACK sent at once will reach the edge, else None."""
+        self.stats.received += 1
+        if self._ingest is None:  # link-only: insert on arrival
+            return self.insert_once(record, not corrupted, now)
+        if not corrupted and record.seq in self.inserted:
+            return self.insert_once(record, True, now)  # known already: re-ACK without decoding it again
+        self._ingest(record, payload, corrupted, self._ingested)
+        return None
+
+    def _ingested(self, record: KeyframeRecord, ok: bool) -> None:
+        """The ingest hook is done with a copy (system mode)."""
+        self.insert_once(record, ok, self.env.now)
+
+    def insert_once(self, record: KeyframeRecord, ok: bool, now: float) -> float | None:
+        """Insert a good copy once and ACK it (re-ACK a duplicate: our first ACK was lost), or count it
+        as malformed (never ACKed: the edge resends). Returns when an intact ACK will reach the edge."""
+        stats = self.stats
+        if not ok:
+            stats.malformed += 1
+            return None
+        seq = record.seq
+        inserted = self.inserted
+        if seq in inserted:  # a lost ACK's resend, or two copies decoding at once
+            stats.duplicates += 1
+        else:
+            inserted.add(seq)
+            record.inserted_s = now
+            stats.inserted += 1
+        fate, arrival = self._transmit(now + self._ack_delay_s, self._ack_bytes)
+        stats.acks_sent += 1
+        if fate is DELIVERED:
+            self._uploaders[self.agent].ack_on_the_way(arrival, seq, False)
+            return arrival
+        if fate is CORRUPTED:
+            self._uploaders[self.agent].ack_on_the_way(arrival, seq, True)
+        return None
+
+
 class CloudReceiver:
     """The cloud side of the protocol: insert each (agent, seq) once, ACK every good arrival.
 
     Link-only mode inserts on arrival. In system mode an `ingest(record, corrupted, done)` hook
-    decodes the real packet bytes that arrived (taking simulated time) and calls `done(record, ok)`; the ACK goes out
-    only after a successful decode and insert, and a packet that fails to decode is counted as
-    malformed and never ACKed (the edge resends it).
+    decodes the real packet bytes that arrived (taking simulated time) and calls `done(record, ok)`;
+    the ACK goes out only after a successful decode and insert, and a packet that fails to decode
+    is counted as malformed and never ACKed (the edge resends it). Each agent has its own inbox.
     """
 
     def __init__(
@@ -537,13 +665,19 @@ class CloudReceiver:
     ) -> None:
         self.env = env
         self.config = config
-        self.downlinks = downlinks
-        self.uploaders = uploaders
-        self._ingest = ingest
-        self.ack_delay_s = ack_delay_s
-        self.inserted: set[tuple[int, int]] = set()
-        self.per_agent: defaultdict[int, ReceiverStats] = defaultdict(ReceiverStats)
-        self._ack_bytes = config.ack_size_bytes
+        self.inboxes = {
+            agent: AgentInbox(env, agent, link, uploaders, ingest, config.ack_size_bytes, ack_delay_s)
+            for agent, link in downlinks.items()
+        }
+
+    @property
+    def per_agent(self) -> dict[int, ReceiverStats]:
+        return {agent: inbox.stats for agent, inbox in self.inboxes.items()}
+
+    @property
+    def inserted(self) -> set[tuple[int, int]]:
+        """Every (agent, seq) inserted."""
+        return {(agent, seq) for agent, inbox in self.inboxes.items() for seq in inbox.inserted}
 
     @property
     def stats(self) -> ReceiverStats:
@@ -555,43 +689,5 @@ class CloudReceiver:
         return total
 
     def deliver(self, record: KeyframeRecord, payload: object, corrupted: bool, now: float) -> float | None:
-        """A copy arrived at `now`. Returns when an intact ACK sent at once will reach the edge, else None."""
-        self.per_agent[record.agent].received += 1
-        if self._ingest is None:  # link-only: insert on arrival
-            return self._insert_once(record, not corrupted, now)
-        if not corrupted and (record.agent, record.seq) in self.inserted:
-            return self._duplicate(record, now)  # known already: re-ACK without decoding it again
-        self._ingest(record, payload, corrupted, self._ingested)
-        return None
-
-    def _ingested(self, record: KeyframeRecord, ok: bool) -> None:
-        """The ingest hook is done with a copy (system mode)."""
-        self._insert_once(record, ok, self.env.now)
-
-    def _insert_once(self, record: KeyframeRecord, ok: bool, now: float) -> float | None:
-        """Insert a good copy once and ACK it (re-ACK a duplicate), or count it as malformed.
-        Returns when an intact ACK will reach the edge, else None."""
-        agent_stats = self.per_agent[record.agent]
-        if not ok:
-            agent_stats.malformed += 1
-            return None
-        key = (record.agent, record.seq)
-        if key in self.inserted:  # a lost ACK's resend, or two copies decoding at once
-            return self._duplicate(record, now)
-        self.inserted.add(key)
-        record.inserted_s = now
-        agent_stats.inserted += 1
-        return self.send_ack(record.agent, record.seq, now)
-
-    def _duplicate(self, record: KeyframeRecord, now: float) -> float | None:
-        self.per_agent[record.agent].duplicates += 1
-        return self.send_ack(record.agent, record.seq, now)  # our first ACK was lost: acknowledge again
-
-    def send_ack(self, agent: int, seq: int, now: float) -> float | None:
-        """Send the ACK of (agent, seq) at `now`; returns its arrival time if it arrives intact, else None."""
-        fate, arrival = self.downlinks[agent].transmit(now + self.ack_delay_s, self._ack_bytes)
-        self.per_agent[agent].acks_sent += 1
-        if fate is DELIVERED or fate is CORRUPTED:
-            self.uploaders[agent].ack_on_the_way(arrival, seq, fate is CORRUPTED)
-            return arrival if fate is DELIVERED else None
-        return None
+        """A copy of `record.agent`'s arrived at `now` (AgentInbox.deliver)."""
+        return self.inboxes[record.agent].deliver(record, payload, corrupted, now)

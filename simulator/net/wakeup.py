@@ -28,7 +28,7 @@ class Wakeup:
         at_s: float,
         callback: Callable[["Wakeup"], None],
         value: Any,
-        priority: int = NORMAL,
+        priority: float = NORMAL,
     ) -> None:
         self.callbacks: list[Callable[[Wakeup], None]] | None = [callback]
         self._ok = True  # never fails: step() raises only for failed events

@@ -48,7 +48,10 @@ class NetworkFabric:
         ingest: Ingest | None = None,
         ack_delay_s: float = 0.0,
         base_dir: Path | None = None,
+        run_reaches_s: float = 0.0,
     ) -> None:
+        """`run_reaches_s`: a time the run is sure to reach (link-only: the sources' stop), before
+        which an instant cloud's reaction to a copy may be computed when it is sent."""
         self.env = env
         self.memories = memories
         self.link_trace = LinkTrace()
@@ -72,9 +75,10 @@ class NetworkFabric:
                 agent,
                 protocol,
                 uplink_of[agent],
-                self.receiver.deliver,
+                self.receiver.inboxes[agent].deliver,
                 memories[agent].total(0),
                 instant_cloud=ingest is None,
+                run_reaches_s=run_reaches_s,
             )
 
     def update_memory(self, agent: int) -> None:

@@ -80,6 +80,7 @@ def run_link_only(
         memories,
         ack_delay_s=cloud.ack_delay_ms / 1000.0,
         base_dir=base_dir,
+        run_reaches_s=duration_s,  # the run ends once drained, never before the sources stop
     )
     for agent, uploader in fabric.uploaders.items():
         rng = component_rng(seed, "source", agent)

@@ -64,27 +64,24 @@ class SyntheticSource:
             Wakeup(self.env, at_s, self._arrival, None)
             self.uploader.expect_call_at(at_s)
 
-    def _arrival(self, _event: Wakeup) -> None:
+    def _arrival(self, _event: object) -> None:
+        """A new keyframe (or, after a block, the held one) is offered now."""
         now = self.env._now  # = env.now without the property call (hot path; simpy 4.1, pinned)
-        self._offer(self.next_size(), now, now)
-
-    def _offer(self, size: int, created: float, now: float) -> None:
+        held = self._held
+        if held is None:
+            size, created = self.next_size(), now
+        else:
+            (size, created), self._held = held, None
         if self._gap_s is None:  # drawn before offering, so the uploader knows when we call next
             self._gap_s = float(self.rng.exponential(self.period_s)) if self.poisson else self.period_s
         next_s = now + self._gap_s
         uploader = self.uploader
-        uploader.expect_call_at(next_s if next_s < self.stop_s else None)
-        if uploader.offer(self.seq, size, created) is BLOCKED:
+        if uploader.offer(self.seq, size, created, None, next_s if next_s < self.stop_s else None) is BLOCKED:
             uploader.expect_call_at(None)  # we wait for space instead; the gap is kept for the retry
             self._held = (size, created)
-            uploader.space_freed().callbacks.append(self._retry)
+            uploader.space_freed().callbacks.append(self._arrival)
             return
         self._gap_s = None
         self.seq += 1
         if next_s < self.stop_s:
             Wakeup(self.env, next_s, self._arrival, None)
-
-    def _retry(self, _event: simpy.Event) -> None:
-        held, self._held = self._held, None
-        if held is not None:
-            self._offer(*held, self.env.now)

@@ -127,8 +127,8 @@ def test_run_sweep_writes_exact_summary_and_resumes(tmp_path):
     assert frame[["bandwidth_mbps", "status", "keyframes_generated", "keyframes_inserted", "q_max"]].to_dict(
         "records") == [
         {"bandwidth_mbps": 100, "status": "completed", "keyframes_generated": 76, "keyframes_inserted": 76, "q_max": 1},
-        {"bandwidth_mbps": 10, "status": "completed", "keyframes_generated": 76, "keyframes_inserted": 53, "q_max": 22},
-        {"bandwidth_mbps": 2, "status": "completed", "keyframes_generated": 76, "keyframes_inserted": 8, "q_max": 34},
+        {"bandwidth_mbps": 10, "status": "completed", "keyframes_generated": 76, "keyframes_inserted": 53, "q_max": 16},
+        {"bandwidth_mbps": 2, "status": "completed", "keyframes_generated": 76, "keyframes_inserted": 8, "q_max": 36},
     ]
     assert frame["offered_load_mbps"].round(6).tolist() == [15.2, 15.2, 15.2]
     assert pd.read_csv(tmp_path / "out/summary.csv")["config_hash"].tolist() == frame["config_hash"].tolist()
