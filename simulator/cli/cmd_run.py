@@ -47,29 +47,41 @@ SUMMARY_KEYS = (
 )
 
 
+MAX_AGENT_COLUMNS = 4  # more agents than this: their spread (min / median / max), not a column each
+
+
+def _spread(values: list[Any], fmt: str | None = None) -> list[str]:
+    """Min, median (the lower middle: a value some agent has) and max of the numbers among `values`."""
+    numbers = sorted(v for v in values if isinstance(v, int | float) and not isinstance(v, bool))
+    if not numbers:
+        return ["", "", ""]
+    picked = (numbers[0], numbers[(len(numbers) - 1) // 2], numbers[-1])
+    return [fmt.format(v) if fmt else _fmt(v) for v in picked]
+
+
 def summary_table(metrics: dict[str, Any], title: str) -> Table:
-    agents = metrics.get("agents", {})
-    table = Table(title=title)
-    table.add_column("metric")
+    """Overall metrics, and per agent: one column each, or for a fleet their spread over agents."""
+    agents = list(metrics.get("agents", {}).values())
+    spread = len(agents) > MAX_AGENT_COLUMNS
+    table = Table(title=f"{title}, {len(agents)} agents" if spread else title)
+    table.add_column("metric", no_wrap=True)
     table.add_column("overall", justify="right")
-    for agent in agents:
-        table.add_column(f"agent {agent}", justify="right")
+    headers = (
+        ["agent min", "agent median", "agent max"] if spread else [f"agent {a}" for a in metrics.get("agents", {})]
+    )
+    for header in headers:
+        table.add_column(header, justify="right")
     for key in SUMMARY_KEYS:
         if key not in metrics:
             continue
-        table.add_row(key, _fmt(metrics[key]), *(_fmt(a.get(key, "")) for a in agents.values()))
-    latency = metrics.get("upload_latency_s", {})
-    if latency.get("p50") is not None:
-        table.add_row(
-            "upload_latency_s p50/p99",
-            f"{latency['p50']:.3f}/{latency['p99']:.3f}",
-            *(
-                f"{a['upload_latency_s']['p50']:.3f}/{a['upload_latency_s']['p99']:.3f}"
-                if a["upload_latency_s"]["p50"] is not None
-                else "-"
-                for a in agents.values()
-            ),
-        )
+        values = [a.get(key, "") for a in agents]
+        table.add_row(key, _fmt(metrics[key]), *(_spread(values) if spread else map(_fmt, values)))
+    for quantile in ("p50", "p99"):  # one row each, so a fleet's table fits 80 columns
+        if metrics.get("upload_latency_s", {}).get(quantile) is None:
+            continue
+        values = [a["upload_latency_s"][quantile] for a in agents]
+        cells = _spread(values, "{:.3f}") if spread else ["-" if v is None else f"{v:.3f}" for v in values]
+        table.add_row(f"upload_latency_s {quantile}", f"{metrics['upload_latency_s'][quantile]:.3f}", *cells)
     return table
 
 
