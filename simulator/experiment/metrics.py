@@ -5,8 +5,9 @@ from typing import Any
 
 import numpy as np
 
+from simulator.experiment.columns import RecordColumns, RunColumns, TraceColumns, run_columns
 from simulator.net.link import Link
-from simulator.net.protocol import EdgeUploader, KeyframeRecord
+from simulator.net.protocol import EdgeUploader
 from simulator.system.link_only import SimOutcome
 
 
@@ -23,51 +24,62 @@ def time_weighted_percentile(times_s: np.ndarray, values: np.ndarray, end_s: flo
     return float(values[order][min(index, values.size - 1)])
 
 
-def _latency_summary(latencies: list[float]) -> dict[str, float | None]:
-    if not latencies:
+def _latency_summary(latencies: np.ndarray) -> dict[str, float | None]:
+    if not latencies.size:
         return {"mean": None, "p50": None, "p90": None, "p99": None, "max": None}
-    arr = np.asarray(latencies)
     return {
-        "mean": float(arr.mean()),
-        "p50": float(np.percentile(arr, 50)),
-        "p90": float(np.percentile(arr, 90)),
-        "p99": float(np.percentile(arr, 99)),
-        "max": float(arr.max()),
+        "mean": float(latencies.mean()),
+        "p50": float(np.percentile(latencies, 50)),
+        "p90": float(np.percentile(latencies, 90)),
+        "p99": float(np.percentile(latencies, 99)),
+        "max": float(latencies.max()),
     }
 
 
+def _since_created(times_s: np.ndarray, columns: RecordColumns) -> np.ndarray:
+    """`times_s - created_s` of the records where `times_s` is set (not NaN), in record order."""
+    done = ~np.isnan(times_s)
+    return times_s[done] - columns.created_s[done]
+
+
 def agent_metrics(
-    uploader: EdgeUploader, inserted: int, duplicates: int, malformed: int, end_s: float
+    uploader: EdgeUploader,
+    columns: RecordColumns,
+    trace: TraceColumns,
+    inserted: int,
+    duplicates: int,
+    malformed: int,
+    end_s: float,
 ) -> dict[str, Any]:
-    records: list[KeyframeRecord] = uploader.records
-    trace = np.asarray(uploader.trace, dtype=np.float64).reshape(-1, 4)
-    times, q, queue_bytes, fixed = trace[:, 0], trace[:, 1], trace[:, 2], trace[:, 3]
+    """`columns` and `trace`: the uploader's records and Q_t trace as columns (RunColumns)."""
+    times, q, queue_bytes, fixed = trace
     stats = uploader.stats
-    statuses = Counter(r.status for r in records)
-    generated = len(records)
+    generated = len(columns)
+    acked = int(np.count_nonzero(~np.isnan(columns.acked_s)))
+    dropped = int(np.count_nonzero(np.isnan(columns.acked_s) & ~np.isnan(columns.dropped_s)))
     return {
         "keyframes_generated": generated,
-        "keyframes_acked": statuses["acked"],
-        "keyframes_dropped": statuses["dropped"],
-        "keyframes_queued_at_end": statuses["queued"],
+        "keyframes_acked": acked,
+        "keyframes_dropped": dropped,
+        "keyframes_queued_at_end": generated - acked - dropped,
         "keyframes_inserted": inserted,
         "duplicates_received": duplicates,
-        "duplicates_inserted": sum(1 for r in records if r.inserted_s is not None) - inserted,
+        "duplicates_inserted": int(np.count_nonzero(~np.isnan(columns.inserted_s))) - inserted,
         "malformed_rejected": malformed,
         "cloud_input_kf_ratio": inserted / generated if generated else 1.0,
         "q_max": int(q.max()) if q.size else 0,
-        "q_p99": time_weighted_percentile(times, q, end_s, 99.0),
+        "q_p99": time_weighted_percentile(times, q.astype(np.float64), end_s, 99.0),
         "m_edge_max_bytes": int((queue_bytes + fixed).max()) if q.size else 0,
         "queue_max_bytes": int(queue_bytes.max()) if q.size else 0,
-        "upload_latency_s": _latency_summary([r.acked_s - r.created_s for r in records if r.acked_s is not None]),
-        "insert_latency_s": _latency_summary([r.inserted_s - r.created_s for r in records if r.inserted_s is not None]),
+        "upload_latency_s": _latency_summary(_since_created(columns.acked_s, columns)),
+        "insert_latency_s": _latency_summary(_since_created(columns.inserted_s, columns)),
         "attempts": stats.attempts,
         "retransmissions": stats.retransmissions,
         "timeouts": stats.timeouts,
         "blocked_offers": stats.blocked_offers,
         "duplicate_acks": stats.duplicate_acks,
         "malformed_acks": stats.malformed_acks,
-        "drop_reasons": dict(sorted(Counter(r.drop_reason for r in records if r.drop_reason).items())),
+        "drop_reasons": dict(sorted(Counter(r for r in columns.drop_reason if r).items())),
     }
 
 
@@ -105,21 +117,30 @@ _SUMMED = (
 _MAXED = ("q_max", "q_p99", "m_edge_max_bytes", "queue_max_bytes")
 
 
-def run_metrics(outcome: SimOutcome) -> dict[str, Any]:
+def run_metrics(outcome: SimOutcome, columns: RunColumns | None = None) -> dict[str, Any]:
+    """`columns`: run_columns(outcome.fabric), if already built."""
     fabric = outcome.fabric
+    columns = columns if columns is not None else run_columns(fabric)
     receiver = fabric.receiver
     agents: dict[str, dict[str, Any]] = {}
     for agent, uploader in fabric.uploaders.items():
-        r = receiver.per_agent[agent]
-        agents[str(agent)] = agent_metrics(uploader, r.inserted, r.duplicates, r.malformed, outcome.end_s)
+        r = receiver.inboxes[agent].stats
+        agents[str(agent)] = agent_metrics(
+            uploader,
+            columns.agent_records(agent),
+            columns.traces[agent],
+            r.inserted,
+            r.duplicates,
+            r.malformed,
+            outcome.end_s,
+        )
         if outcome.agent_metrics and agent in outcome.agent_metrics:
             agents[str(agent)].update(outcome.agent_metrics[agent])
     overall: dict[str, Any] = {key: sum(a[key] for a in agents.values()) for key in _SUMMED}
     overall.update({key: max(a[key] for a in agents.values()) for key in _MAXED})
     generated = overall["keyframes_generated"]
     overall["cloud_input_kf_ratio"] = overall["keyframes_inserted"] / generated if generated else 1.0
-    records = fabric.records()
-    overall["upload_latency_s"] = _latency_summary([r.acked_s - r.created_s for r in records if r.acked_s is not None])
+    overall["upload_latency_s"] = _latency_summary(_since_created(columns.records.acked_s, columns.records))
     reasons: Counter[str] = Counter()
     for a in agents.values():
         reasons.update(a["drop_reasons"])

@@ -13,11 +13,14 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from simulator.experiment.columns import RecordColumns, RunColumns, TraceColumns, run_columns
 from simulator.net.link import FATE_NAMES, Fate
-from simulator.system.fabric import NetworkFabric
+from simulator.system.fabric import LinkTrace, NetworkFabric
 
 VERSIONED_PACKAGES = (
     "slamsim",
@@ -43,56 +46,58 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
-def messages_table(fabric: NetworkFabric) -> pa.Table:
-    records = fabric.records()
-    fate_names = [FATE_NAMES[Fate(i)] for i in range(len(Fate))]
+def messages_table(columns: RecordColumns) -> pa.Table:
+    """One row per keyframe."""
+    offsets = pa.array(columns.attempt_offsets.astype(np.int32))
+    fate_names = pa.array([FATE_NAMES[f] for f in Fate], pa.string())
     return pa.table(
         {
-            "agent": pa.array([r.agent for r in records], pa.int32()),
-            "seq": pa.array([r.seq for r in records], pa.int64()),
-            "size_bytes": pa.array([r.size_bytes for r in records], pa.int64()),
-            "created_s": pa.array([r.created_s for r in records], pa.float64()),
-            "attempt_times_s": pa.array([r.attempt_times for r in records], pa.list_(pa.float64())),
-            "attempt_fates": pa.array(
-                [[fate_names[f] for f in r.attempt_fates] for r in records], pa.list_(pa.string())
-            ),
-            "n_attempts": pa.array([len(r.attempt_times) for r in records], pa.int32()),
-            "inserted_s": pa.array([r.inserted_s for r in records], pa.float64()),
-            "acked_s": pa.array([r.acked_s for r in records], pa.float64()),
-            "dropped_s": pa.array([r.dropped_s for r in records], pa.float64()),
-            "status": pa.array([r.status for r in records], pa.string()),
-            "drop_reason": pa.array([r.drop_reason for r in records], pa.string()),
+            "agent": pa.array(columns.agent, pa.int32()),
+            "seq": pa.array(columns.seq, pa.int64()),
+            "size_bytes": pa.array(columns.size_bytes, pa.int64()),
+            "created_s": pa.array(columns.created_s),
+            "attempt_times_s": pa.ListArray.from_arrays(offsets, pa.array(columns.attempt_times_s, pa.float64())),
+            "attempt_fates": pa.ListArray.from_arrays(offsets, fate_names.take(pa.array(columns.attempt_fates))),
+            "n_attempts": pa.array(np.diff(columns.attempt_offsets).astype(np.int32)),
+            "inserted_s": _with_nulls(columns.inserted_s),
+            "acked_s": _with_nulls(columns.acked_s),
+            "dropped_s": _with_nulls(columns.dropped_s),
+            "status": pa.array(columns.status, pa.string()),
+            "drop_reason": pa.array(columns.drop_reason, pa.string()),
         }
     )
 
 
-def timeseries_table(fabric: NetworkFabric) -> pa.Table:
+def _with_nulls(times_s: np.ndarray) -> pa.Array:
+    """NaN (not yet) as a null, as the records' None."""
+    return pa.array(times_s, mask=np.isnan(times_s))
+
+
+def timeseries_table(traces: dict[int, TraceColumns], lt: LinkTrace) -> pa.Table:
     """Two kinds of rows: `queue` (every change of an agent's Q_t / M_edge) and `link` (samples)."""
-    t, kind, agent, q, qbytes, medge = [], [], [], [], [], []
-    for a, uploader in fabric.uploaders.items():
-        for t_s, q_t, queue_bytes, fixed in uploader.trace:
-            t.append(t_s)
-            kind.append("queue")
-            agent.append(a)
-            q.append(q_t)
-            qbytes.append(queue_bytes)
-            medge.append(queue_bytes + fixed)
-    lt = fabric.link_trace
-    n_link = len(lt.t_s)
-    none = [None] * n_link
+    t, q, queue_bytes, fixed = (np.concatenate(c) for c in zip(*traces.values(), strict=True))
+    agent = np.repeat(np.array(list(traces), np.int32), [len(c[0]) for c in traces.values()])
+    n_queue, n_link = len(t), len(lt.t_s)
+
+    def queue_rows(values: np.ndarray, kind: pa.DataType) -> pa.Array:
+        return pa.concat_arrays([pa.array(values, kind), pa.nulls(n_link, kind)])
+
+    def link_rows(values: list[Any], kind: pa.DataType) -> pa.Array:
+        return pa.concat_arrays([pa.nulls(n_queue, kind), pa.array(values, kind)])
+
     return pa.table(
         {
-            "t_s": pa.array(t + lt.t_s, pa.float64()),
-            "kind": pa.array(kind + ["link"] * n_link, pa.string()),
-            "agent": pa.array(agent + none, pa.int32()),
-            "q_t": pa.array(q + none, pa.int32()),
-            "queue_bytes": pa.array(qbytes + none, pa.int64()),
-            "m_edge_bytes": pa.array(medge + none, pa.int64()),
-            "link": pa.array([None] * len(t) + lt.link, pa.string()),
-            "backlog_bytes": pa.array([None] * len(t) + lt.backlog_bytes, pa.float64()),
-            "backlog_packets": pa.array([None] * len(t) + lt.backlog_packets, pa.int64()),
-            "link_off": pa.array([None] * len(t) + lt.off, pa.bool_()),
-            "served_bytes": pa.array([None] * len(t) + lt.served_bytes, pa.float64()),
+            "t_s": pa.concat_arrays([pa.array(t), pa.array(lt.t_s, pa.float64())]),
+            "kind": pc.if_else(pa.array(np.arange(n_queue + n_link) < n_queue), "queue", "link"),
+            "agent": queue_rows(agent, pa.int32()),
+            "q_t": queue_rows(q, pa.int32()),
+            "queue_bytes": queue_rows(queue_bytes, pa.int64()),
+            "m_edge_bytes": queue_rows(queue_bytes + fixed, pa.int64()),
+            "link": link_rows(lt.link, pa.string()),
+            "backlog_bytes": link_rows(lt.backlog_bytes, pa.float64()),
+            "backlog_packets": link_rows(lt.backlog_packets, pa.int64()),
+            "link_off": link_rows(lt.off, pa.bool_()),
+            "served_bytes": link_rows(lt.served_bytes, pa.float64()),
         }
     )
 
@@ -150,10 +155,14 @@ def run_record(
     }
 
 
-def write_tables(folder: Path, fabric: NetworkFabric, write_messages: bool = True) -> None:
-    pq.write_table(timeseries_table(fabric), folder / "timeseries.parquet")
+def write_tables(
+    folder: Path, fabric: NetworkFabric, write_messages: bool = True, columns: RunColumns | None = None
+) -> None:
+    """`columns`: run_columns(fabric), if already built."""
+    columns = columns if columns is not None else run_columns(fabric)
+    pq.write_table(timeseries_table(columns.traces, fabric.link_trace), folder / "timeseries.parquet")
     if write_messages:
-        pq.write_table(messages_table(fabric), folder / "messages.parquet")
+        pq.write_table(messages_table(columns.records), folder / "messages.parquet")
 
 
 def now_utc() -> datetime:

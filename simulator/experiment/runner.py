@@ -7,11 +7,12 @@ from pathlib import Path
 from typing import Any
 
 from simulator.errors import ConfigError
+from simulator.experiment.columns import run_columns
 from simulator.experiment.metrics import run_metrics
 from simulator.experiment.run_folder import now_utc, run_record, write_atomically, write_json, write_tables
 from simulator.experiment.scenario import Scenario, SourceKind, config_hash, resolved_config
 from simulator.paths import results_dir
-from simulator.system.link_only import SimOutcome, run_link_only
+from simulator.system.link_only import SimOutcome, cyclic_gc_paused, run_link_only
 
 log = logging.getLogger(__name__)
 
@@ -64,8 +65,10 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, base_dir: Path
     def fill(folder: Path) -> None:
         nonlocal outcome
         outcome = simulate(scenario, base_dir, work_dir=folder)
-        metrics = run_metrics(outcome)
-        write_tables(folder, outcome.fabric, scenario.output.write_messages)
+        with cyclic_gc_paused():  # millions of live records: a collection would walk them all, for nothing
+            columns = run_columns(outcome.fabric)
+            metrics = run_metrics(outcome, columns)
+            write_tables(folder, outcome.fabric, scenario.output.write_messages, columns)
         record = run_record(
             scenario_name=scenario.name,
             seed=scenario.seed,
