@@ -135,10 +135,16 @@ def format_error(file: Path | str, root: type[BaseModel], error: dict[str, Any],
     return f"{file}: {path}: {message}"
 
 
+SHOWN_ERRORS = 3  # on the one line; the count of the rest follows
+
+
 def format_validation_error(file: Path | str, root: type[BaseModel], exc: ValidationError) -> str:
+    """One line: the first few problems, each naming its key and value, then how many more."""
     errors = exc.errors()
-    first = format_error(file, root, dict(errors[0]))
-    return first if len(errors) == 1 else f"{first} (and {len(errors) - 1} more)"
+    prefix = f"{file}: "
+    shown = [format_error(file, root, dict(e)) for e in errors[:SHOWN_ERRORS]]
+    line = "; ".join([shown[0], *(m.removeprefix(prefix) for m in shown[1:])])
+    return line if len(errors) <= SHOWN_ERRORS else f"{line} (and {len(errors) - SHOWN_ERRORS} more)"
 
 
 ModelT = TypeVar("ModelT", bound=BaseModel)

@@ -93,3 +93,15 @@ def test_every_shipped_scenario_loads():
     assert files
     for path in files:
         load_scenario(path)
+
+
+def test_several_problems_are_named_on_one_line_then_counted(tmp_path):
+    body = "name: t\nduration_s: -3\nagents: 0\nlink: {uplink: {bandwidth_mbps: -5, loss: {model: bernoulli, rate: 2}}}\n"
+    with pytest.raises(ConfigError) as info:
+        load_scenario(write(tmp_path, body))
+    message = str(info.value)
+    assert "\n" not in message and message.count("bad.yaml") == 1
+    assert message.endswith(
+        "bad.yaml: duration_s must be > 0, got -3; agents must be > 0, got 0; "
+        "link.uplink.bandwidth_mbps must be > 0, got -5 (and 1 more)"
+    )
