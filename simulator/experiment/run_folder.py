@@ -18,6 +18,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from simulator.code_digest import simulator_code_digest
 from simulator.experiment.columns import RecordColumns, RunColumns, TraceColumns, run_columns
 from simulator.net.link import FATE_NAMES, Fate
 from simulator.system.fabric import LinkTrace, NetworkFabric
@@ -146,6 +147,7 @@ def run_record(
         "failure_cause": failure_cause,
         "seed": seed,
         "config_hash": config_hash,
+        "code_digest": simulator_code_digest(),  # which code wrote this folder (a sweep re-runs others)
         "started_at": started_at.astimezone(UTC).isoformat(timespec="seconds"),
         "host": socket.gethostname(),
         "wall_time_s": wall_time_s,

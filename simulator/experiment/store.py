@@ -8,18 +8,22 @@
 ```
 
 A point is done when its run.json exists with status completed or crashed (a crash *is* a result,
-e.g. local mode out of memory); a point with only error.json is retried on the next run.
+e.g. local mode out of memory) and was written by this version of the code (its code digest); a
+point with only error.json, or run by other code, is run again.
 """
 
 import json
+import logging
 import os
 from pathlib import Path
 from typing import Any
 
+from simulator.code_digest import simulator_code_digest
 from simulator.experiment.sweep import SweepPoint
 from simulator.paths import results_dir
 
 DONE_STATUSES = ("completed", "crashed")
+log = logging.getLogger(__name__)
 
 
 def default_sweep_dir(sweep_name: str) -> Path:
@@ -58,7 +62,12 @@ class SweepStore:
 
     def is_done(self, point: SweepPoint) -> bool:
         record = self.record(point)
-        return record is not None and record.get("status") in DONE_STATUSES
+        if record is None or record.get("status") not in DONE_STATUSES:
+            return False
+        if record.get("code_digest") != simulator_code_digest():
+            log.info("%s was run by other code (%s): running it again", point.folder_name, record.get("code_digest"))
+            return False
+        return True
 
     def write_description(self, description: dict[str, Any]) -> None:
         write_json_atomically(self.root / "sweep.json", description)

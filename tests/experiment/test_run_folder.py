@@ -28,6 +28,7 @@ def test_run_writes_run_json_and_parquet_tables(tmp_path):
     result = run_scenario(load_scenario(BASELINE), out_dir=tmp_path / "run")
     run = json.loads((tmp_path / "run/run.json").read_text())
     assert run["status"] == "completed" and run["seed"] == 1 and len(run["config_hash"]) == 16
+    assert len(run["code_digest"]) == 16
     assert run["versions"]["simpy"] == "4.1.2" and run["wall_time_s"] > 0
     for key in REQUIRED:
         assert key in run["metrics"]

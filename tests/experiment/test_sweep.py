@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 
 from simulator.cli.main import main
+from simulator.code_digest import simulator_code_digest
 from simulator.errors import ConfigError
 from simulator.experiment.store import SweepStore
 from simulator.experiment.sweep import load_sweep
@@ -141,6 +142,10 @@ def test_run_sweep_writes_exact_summary_and_resumes(tmp_path):
     third = run_sweep(sweep, out_dir=tmp_path / "out")
     assert (third.executed, third.skipped) == (2, 1)
     assert sorted(o.index for o in third.outcomes) == [1, 2]
+    run_json = tmp_path / "out" / frame["run_dir"][0] / "run.json"
+    run_json.write_text(run_json.read_text().replace(simulator_code_digest(), "written-by-other"))
+    fourth = run_sweep(sweep, out_dir=tmp_path / "out")  # a folder other code wrote is not reused
+    assert (fourth.executed, fourth.skipped) == (1, 2) and [o.index for o in fourth.outcomes] == [0]
 
 
 def test_a_failing_point_is_recorded_and_the_sweep_goes_on(tmp_path):
