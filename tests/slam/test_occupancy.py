@@ -94,7 +94,8 @@ def _segment_meets_cell(s: np.ndarray, d: np.ndarray, length: float, cell: tuple
             if not lo <= s[ax] <= hi:
                 return False
             continue
-        t0, t1 = sorted(((lo - s[ax]) / d[ax], (hi - s[ax]) / d[ax]))
+        with np.errstate(over="ignore"):  # a direction within 1e-300 of an axis: +-inf, the right limits
+            t0, t1 = sorted(((lo - s[ax]) / d[ax], (hi - s[ax]) / d[ax]))
         lo_t, hi_t = max(lo_t, t0), min(hi_t, t1)
     return lo_t <= hi_t
 
