@@ -3,7 +3,9 @@
 Per frame (`Frontend.track`):
 
 1. Grid-bucketed ORB features; the depth image gives each feature a measured depth (0 = none, and 0
-   on depth discontinuities, `measurements.DepthSampler`).
+   on depth discontinuities, `measurements.DepthSampler`). When most of the image's corners lie where
+   the depth image has no reading (a corridor's far end beyond the sensor's range), detection is
+   restricted to pixels with depth (`features.OrbExtractor`), since only those can become map points.
 2. Constant-velocity prediction of the pose; the local map's points (last W keyframes, world frame) are
    projected with it and matched to features within `match_radius_px` (guided matching). Too few matches
    fall back to brute-force matching against the whole window.
@@ -161,7 +163,7 @@ class Frontend:
     def track(self, rgb: np.ndarray, depth_m: np.ndarray, timestamp_s: float) -> FrameResult:
         cfg = self.config
         work = TrackingWork()
-        feats = self._extractor.extract(to_gray(rgb))
+        feats = self._extractor.extract(to_gray(rgb), depth_m)
         work.features_extracted = len(feats)
         z = self._depth.sample(feats.uv, depth_m)  # depth is registered to the (distorted) RGB pixels
         if self.distortion is not None:

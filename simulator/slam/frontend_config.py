@@ -36,6 +36,9 @@ class FrontendConfig(BaseModel):
     orb_min_fast_threshold: int = Field(7, ge=1, le=255)  # retry threshold when < n_features / 2 are found
     grid_cols: int = Field(8, ge=1, le=64)  # bucketing grid so features spread over the image
     grid_rows: int = Field(6, ge=1, le=64)
+    # restrict detection to pixels with depth when at least this share of FAST corners lacks depth
+    # (0 = always, > 1 = never)
+    depth_mask_share: float = Field(0.5, ge=0.0)
     min_depth_m: float = Field(0.1, gt=0.0)  # valid depth range for map points
     max_depth_m: float = Field(8.0, gt=0.0)
     depth_patch_radius_px: int = Field(2, ge=0, le=10)  # depth must be consistent in this neighbourhood

@@ -156,3 +156,48 @@ def test_rolling_shutter_correction():
     assert out[1, 0] == pytest.approx(320.0, abs=1e-3)  # the middle row is the reference
     shift = 525.0 * 0.1 / 0.033 * 0.01  # focal * omega * half the readout
     assert out[2, 0] - 320.0 == pytest.approx(shift, rel=0.02) and out[0, 0] - 320.0 == pytest.approx(-shift, rel=0.02)
+
+
+def _corridor_view(seed: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """A grey image like a view down a long corridor: a busy far band with no depth reading (beyond the
+    sensor's range) above a weakly textured near floor with depth, as in the extended scene's hall."""
+    rng = np.random.default_rng(seed)
+    gray = np.full((480, 640), 128, np.uint8)
+    far = rng.integers(0, 256, (30, 160), dtype=np.uint8)  # high-contrast clutter, 4 px blocks
+    gray[100:220] = cv2.resize(far, (640, 120), interpolation=cv2.INTER_NEAREST)
+    floor = rng.integers(100, 156, (26, 64), dtype=np.uint8)  # low-contrast tiles, 10 px blocks
+    gray[220:] = cv2.resize(floor, (640, 260), interpolation=cv2.INTER_NEAREST)
+    depth = np.zeros((480, 640), np.float32)
+    depth[220:] = np.linspace(8.0, 0.8, 260, dtype=np.float32)[:, None]
+    return gray, depth
+
+
+def test_detection_goes_where_depth_is_when_most_corners_lack_it():
+    from simulator.slam.features import OrbExtractor
+    from simulator.slam.frontend_config import FrontendConfig
+
+    gray, depth = _corridor_view()
+    cfg = FrontendConfig()
+    blind = OrbExtractor(cfg.model_copy(update={"depth_mask_share": 2.0})).extract(gray, depth)
+    aware_ex = OrbExtractor(cfg)
+    aware = aware_ex.extract(gray, depth)
+    sampler = DepthSampler(cfg.min_depth_m, cfg.max_depth_m, cfg.depth_patch_radius_px,
+                           cfg.depth_patch_max_inv_residual)
+    with_depth_blind = int((sampler.sample(blind.uv, depth) > 0).sum())
+    with_depth_aware = int((sampler.sample(aware.uv, depth) > 0).sum())
+    assert aware_ex.last_used_depth_mask
+    assert with_depth_blind < 0.2 * cfg.n_features  # the clutter takes the budget: too few to track
+    assert with_depth_aware >= 0.9 * len(aware) and len(aware) >= cfg.n_features // 2
+
+
+def test_detection_is_unchanged_when_most_corners_have_depth():
+    from simulator.slam.features import OrbExtractor
+    from simulator.slam.frontend_config import FrontendConfig
+
+    gray, depth = _corridor_view()
+    depth[:220] = 3.0  # the clutter is within range now
+    ex = OrbExtractor(FrontendConfig())
+    with_depth, without = ex.extract(gray, depth), OrbExtractor(FrontendConfig()).extract(gray)
+    assert not ex.last_used_depth_mask
+    np.testing.assert_array_equal(with_depth.uv, without.uv)
+    np.testing.assert_array_equal(with_depth.descriptors, without.descriptors)
