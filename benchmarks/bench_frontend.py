@@ -97,3 +97,44 @@ def test_bench_frontend():
               f"encode {p['encode']['median_ms']:.1f} ms  decode {p['decode']['median_ms']:.1f} ms")
     print(f"  written to {out}")
     assert len(wall) == len(frames)
+
+
+@pytest.mark.bench
+def test_bench_frontend_depth_masked_frames():
+    """Tracking time on the extended scene's north agent (120 s, 1200 frames), split by whether ORB ran
+    inside the valid-depth mask (views down corridors whose far end is beyond the sensor's range).
+    Renders the sequence into the frame cache first if it is not there (about 2 minutes)."""
+    from simulator.experiment.scenario import load_scenario
+    from simulator.paths import PROJECT_ROOT
+    from simulator.world.recording import record_world
+
+    path = PROJECT_ROOT / "scenarios" / "extended_2agents.yaml"
+    scenario = load_scenario(path)
+    assert scenario.world is not None
+    recorded = record_world(scenario.world, scenario.duration_s, scenario.seed, progress=False, scene_dir=path.parent)
+    seq = TumSequence(recorded[1].path)
+    frontend = frontend_for_sequence(seq, scenario.frontend)
+    masked: list[float] = []
+    unmasked: list[float] = []
+    for i in range(len(seq)):
+        f = seq[i]  # read before timing
+        t0 = time.perf_counter()
+        res = frontend.track(f.rgb, f.depth_m, f.timestamp_s)
+        (masked if res.work.depth_masked_detections else unmasked).append((time.perf_counter() - t0) * 1e3)
+    report = {
+        "sequence": "extended_2agents agent 1 (north)",
+        "frames": len(seq),
+        "depth_masked_share": len(masked) / len(seq),
+        "track_wall_depth_masked": _stats(masked) if masked else None,
+        "track_wall_unmasked": _stats(unmasked) if unmasked else None,
+        "load_average_1min": os.getloadavg()[0],
+    }
+    out = results_dir() / "bench" / "frontend_extended.json"
+    out.write_text(json.dumps(report, indent=2) + "\n")
+    print(f"\nfrontend on the extended scene, {len(seq)} frames, {len(masked)} depth-masked, load "
+          f"{report['load_average_1min']:.1f}")
+    for name in ("depth_masked", "unmasked"):
+        s = report[f"track_wall_{name}"]
+        if s:
+            print(f"  {name:13s} median {s['median_ms']:.1f} ms, mean {s['mean_ms']:.1f} ms, p90 {s['p90_ms']:.1f} ms")
+    assert masked and unmasked

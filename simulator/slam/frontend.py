@@ -67,6 +67,7 @@ class TrackingWork:
     pnp_points: int = 0
     refine_iterations: int = 0  # Gauss-Newton iterations over all refinement rounds
     map_points_created: int = 0
+    depth_masked_detections: int = 0  # 1 if ORB ran inside the valid-depth mask (features.OrbExtractor)
 
     def as_dict(self) -> dict[str, int]:
         return asdict(self)
@@ -165,6 +166,7 @@ class Frontend:
         work = TrackingWork()
         feats = self._extractor.extract(to_gray(rgb), depth_m)
         work.features_extracted = len(feats)
+        work.depth_masked_detections = int(self._extractor.last_used_depth_mask)
         z = self._depth.sample(feats.uv, depth_m)  # depth is registered to the (distorted) RGB pixels
         if self.distortion is not None:
             feats.uv = undistort(feats.uv, self._K, self.distortion)
