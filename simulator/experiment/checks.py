@@ -28,9 +28,9 @@ from typing import Any
 
 from pydantic import Field
 
+from simulator.config_errors import validated
 from simulator.config_types import PositiveInt, StrictModel
 from simulator.errors import ConfigError
-from simulator.experiment.config_errors import validated
 from simulator.experiment.runner import run_scenario
 from simulator.experiment.scenario import Scenario, SourceKind, load_scenario, read_yaml_mapping
 from simulator.net.config import GilbertElliottLoss, LinkConfig, NoLoss, TimeoutMode

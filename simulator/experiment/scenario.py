@@ -10,9 +10,9 @@ from typing import Any
 import yaml
 from pydantic import Field, model_validator
 
+from simulator.config_errors import validated
 from simulator.config_types import NonNegativeFloat, PositiveFloat, PositiveInt, StrictModel
 from simulator.errors import ConfigError
-from simulator.experiment.config_errors import validated
 from simulator.net.config import NetworkConfig, ProtocolConfig
 from simulator.slam.backend_config import BackendConfig
 from simulator.slam.frontend_config import FrontendConfig

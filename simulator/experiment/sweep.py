@@ -26,9 +26,9 @@ from typing import Any
 
 from pydantic import Field, field_validator, model_validator
 
+from simulator.config_errors import validated
 from simulator.config_types import PositiveInt, StrictModel
 from simulator.errors import ConfigError
-from simulator.experiment.config_errors import validated
 from simulator.experiment.scenario import (
     Scenario,
     config_hash,

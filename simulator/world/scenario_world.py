@@ -10,11 +10,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
-from pydantic import ValidationError
 
+from simulator.config_errors import validated
 from simulator.errors import ConfigError
 from simulator.world.config import WorldConfig
-from simulator.world.scene_spec import format_validation_error
 
 
 @dataclass(frozen=True)
@@ -44,8 +43,5 @@ def load_world_request(path: Path) -> WorldRequest:
     seed = data.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(f"{path}: seed must be a non-negative integer, got {seed!r}")
-    try:
-        world = WorldConfig.model_validate(data["world"])
-    except ValidationError as exc:
-        raise ConfigError(f"{path}: {format_validation_error(exc, 'world.')}") from exc
+    world = validated(WorldConfig, data["world"], path, prefix=("world",))
     return WorldRequest(str(data.get("name", Path(path).stem)), world, float(duration), seed, Path(path))

@@ -11,8 +11,9 @@ from pathlib import Path
 from typing import Annotated
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
+from simulator.config_errors import validated
 from simulator.errors import ConfigError
 from simulator.paths import PROJECT_ROOT
 
@@ -125,16 +126,4 @@ def load_scene(scene: str | Path, base_dir: Path | None = None) -> SceneSpec:
         raise ConfigError(f"scene {scene!r}: cannot read {path}: {exc.strerror}") from exc
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
-    try:
-        return SceneSpec.model_validate(data)
-    except ValidationError as exc:
-        raise ConfigError(f"{path}: {format_validation_error(exc)}") from exc
-
-
-def format_validation_error(exc: ValidationError, prefix: str = "") -> str:
-    """Every problem as `walls.3.from_m: Field required`, joined by '; ' (key paths after `prefix`)."""
-    parts = []
-    for err in exc.errors():
-        loc = prefix + ".".join(str(x) for x in err["loc"]) or "(top level)"
-        parts.append(f"{loc}: {err['msg']}")
-    return "; ".join(parts)
+    return validated(SceneSpec, data, path)

@@ -46,4 +46,4 @@ def test_record_bad_config_is_one_line_exit_2(tmp_path, capsys):
     scenario = _scenario(tmp_path, [{"waypoints_m": [[-1, -1], [1, -1]], "speed_mps": -2}])
     assert main(["record", str(scenario)]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0 and "world.robots.0.speed_mps" in err
+    assert err.count("\n") == 0 and "world.robots[0].speed_mps must be > 0.0, got -2" in err

@@ -65,7 +65,7 @@ def test_scenario_errors_name_file_and_key(tmp_path: Path):
         "name: bad\nduration_s: 10\nseed: 1\nworld:\n  scene: basic\n"
         "  robots:\n    - {waypoints_m: [[0, 0], [1, 0]], speed_mps: -1}\n"
     )
-    with pytest.raises(ConfigError, match=r"bad\.yaml: world\.robots\.0\.speed_mps: Input should be greater than 0"):
+    with pytest.raises(ConfigError, match=r"bad\.yaml: world\.robots\[0\]\.speed_mps must be > 0\.0, got -1$"):
         load_world_request(bad)
     bad.write_text("name: bad\nduration_s: -5\nworld: {scene: basic, robots: [{waypoints_m: [[0, 0], [1, 0]]}]}\n")
     with pytest.raises(ConfigError, match="duration_s must be a positive number"):
@@ -75,7 +75,7 @@ def test_scenario_errors_name_file_and_key(tmp_path: Path):
 def test_scene_errors_name_file_and_key(tmp_path: Path):
     bad = tmp_path / "scene.yaml"
     bad.write_text("name: s\nsize_m: [5, 5]\nboxes:\n  - {center_m: [0, 0], size_m: [1, 1, 1], colour: red}\n")
-    with pytest.raises(ConfigError, match=r"scene\.yaml: boxes\.0\.colour: Extra inputs are not permitted"):
+    with pytest.raises(ConfigError, match=r"scene\.yaml: boxes\[0\]: unknown key 'colour' \(valid keys: center_m, "):
         load_scene(bad)
     with pytest.raises(ConfigError, match="cannot read"):
         load_scene("no_such_scene")

@@ -1,5 +1,6 @@
 """Turn a pydantic ValidationError into one line that names the file, the key path and the value:
-`bad.yaml: link.uplink.loss.rate must be in [0, 1], got 1.5`."""
+`bad.yaml: link.uplink.loss.rate must be in [0, 1], got 1.5`. Used for every YAML the simulator
+reads (scenarios, sweeps, checks, scenes), so a user sees one style of error."""
 
 import difflib
 import types
@@ -138,21 +139,25 @@ def format_error(file: Path | str, root: type[BaseModel], error: dict[str, Any],
 SHOWN_ERRORS = 3  # on the one line; the count of the rest follows
 
 
-def format_validation_error(file: Path | str, root: type[BaseModel], exc: ValidationError) -> str:
-    """One line: the first few problems, each naming its key and value, then how many more."""
+def format_validation_error(
+    file: Path | str, root: type[BaseModel], exc: ValidationError, prefix: tuple[str, ...] = ()
+) -> str:
+    """One line: the first few problems, each naming its key and value, then how many more.
+    `prefix`: the keys above `root` in the file (a section validated on its own, e.g. ("world",))."""
     errors = exc.errors()
-    prefix = f"{file}: "
-    shown = [format_error(file, root, dict(e)) for e in errors[:SHOWN_ERRORS]]
-    line = "; ".join([shown[0], *(m.removeprefix(prefix) for m in shown[1:])])
+    file_prefix = f"{file}: "
+    shown = [format_error(file, root, dict(e), prefix) for e in errors[:SHOWN_ERRORS]]
+    line = "; ".join([shown[0], *(m.removeprefix(file_prefix) for m in shown[1:])])
     return line if len(errors) <= SHOWN_ERRORS else f"{line} (and {len(errors) - SHOWN_ERRORS} more)"
 
 
 ModelT = TypeVar("ModelT", bound=BaseModel)
 
 
-def validated(model: type[ModelT], raw: dict[str, Any], source: Path | str) -> ModelT:
-    """`model.model_validate(raw)`, its first error as a one-line ConfigError naming `source`."""
+def validated(model: type[ModelT], raw: Any, source: Path | str, prefix: tuple[str, ...] = ()) -> ModelT:
+    """`model.model_validate(raw)`, its errors as a one-line ConfigError naming `source` (and the keys
+    above `model` in the file, `prefix`)."""
     try:
         return model.model_validate(raw)
     except ValidationError as exc:
-        raise ConfigError(format_validation_error(source, model, exc)) from None
+        raise ConfigError(format_validation_error(source, model, exc, prefix)) from None
