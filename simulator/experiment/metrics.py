@@ -55,13 +55,12 @@ def agent_metrics(
     times, q, queue_bytes, fixed = trace
     stats = uploader.stats
     generated = len(columns)
-    acked = int(np.count_nonzero(~np.isnan(columns.acked_s)))
-    dropped = int(np.count_nonzero(np.isnan(columns.acked_s) & ~np.isnan(columns.dropped_s)))
+    status = columns.status
     return {
         "keyframes_generated": generated,
-        "keyframes_acked": acked,
-        "keyframes_dropped": dropped,
-        "keyframes_queued_at_end": generated - acked - dropped,
+        "keyframes_acked": int(np.count_nonzero(status == "acked")),
+        "keyframes_dropped": int(np.count_nonzero(status == "dropped")),
+        "keyframes_queued_at_end": int(np.count_nonzero(status == "queued")),
         "keyframes_inserted": inserted,
         "duplicates_received": duplicates,
         "duplicates_inserted": int(np.count_nonzero(~np.isnan(columns.inserted_s))) - inserted,
