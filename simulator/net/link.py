@@ -81,9 +81,12 @@ class Link:
         self._has_outages = bool(self.outages.size)
         self.curve = self._service_curve(config, base_dir)
         self._constant_rate = self.curve.rate_bytes_per_s if isinstance(self.curve, ConstantRate) else 0.0
-        delay_only = self.curve is None and not self._has_outages and not self.per_packet and not self._corrupt_rate
-        if delay_only and type(self).transmit is Link.transmit:  # (a subclass's own transmit stays)
+        # the two common links get a `transmit` with only their steps (a subclass's own transmit stays)
+        simple = not self.per_packet and not self._corrupt_rate and type(self).transmit is Link.transmit
+        if simple and self.curve is None and not self._has_outages:
             self.transmit = self._transmit_delay_only  # type: ignore[method-assign]
+        elif simple and self._constant_rate:
+            self.transmit = self._transmit_constant_rate  # type: ignore[method-assign]
         self.keep_order = config.rate_limited
         self.limit_packets = config.queue.limit_packets
         self.limit_bytes = config.queue.bytes
@@ -149,6 +152,43 @@ class Link:
         stats.bytes_offered += size_bytes
         sample = self._sample_delay
         arrival = now + (sample() if sample is not None else self._fixed_delay_s)
+        lost = self._lost_message
+        if lost is not None and lost():
+            stats.lost += 1
+            return LOST, arrival
+        stats.delivered += 1
+        return DELIVERED, arrival
+
+    def _transmit_constant_rate(self, now: float, size_bytes: int) -> tuple[Fate, float]:
+        """`transmit` for a plain bandwidth limit that loses whole messages, without outages or
+        corruption: the usual uplink. The same steps as the general path, the rest skipped (its
+        lines are copies, not calls, on purpose: tests/net/test_link_fast_paths.py checks that both
+        give the same results, and this path is 20 % of a link-only round trip)."""
+        stats = self.stats
+        stats.messages_sent += 1
+        stats.bytes_offered += size_bytes
+        mtu = self.mtu
+        n_packets = (size_bytes + mtu - 1) // mtu or 1
+        rate = self._constant_rate
+        served_now = now * rate
+        start = self._served_to
+        if start <= served_now:  # idle: every message admitted before has been served
+            start = served_now
+            if self._queued_packets:
+                self._queue.clear()
+                self._queued_packets = 0
+        if (self._queued_packets or n_packets > self._empty_queue_admits) and self._admit(
+            served_now, start, n_packets, size_bytes
+        ) < n_packets:  # (an empty queue that takes the whole message needs no check)
+            stats.queue_full += 1
+            return QUEUE_FULL, now
+        sample = self._sample_delay
+        arrival = self._enqueue(start, size_bytes, n_packets) / rate + (
+            sample() if sample is not None else self._fixed_delay_s
+        )
+        if arrival < self._last_arrival:  # a rate limit keeps order
+            arrival = self._last_arrival
+        self._last_arrival = arrival
         lost = self._lost_message
         if lost is not None and lost():
             stats.lost += 1
