@@ -161,9 +161,10 @@ class Link:
 
     def _transmit_constant_rate(self, now: float, size_bytes: int) -> tuple[Fate, float]:
         """`transmit` for a plain bandwidth limit that loses whole messages, without outages or
-        corruption: the usual uplink. The same steps as the general path, the rest skipped (its
-        lines are copies, not calls, on purpose: tests/net/test_link_fast_paths.py checks that both
-        give the same results, and this path is 20 % of a link-only round trip)."""
+        corruption: the usual uplink. The same steps as the general path, the rest skipped. Its lines
+        are copies, not calls, on purpose: it saves 1.9 % of the instructions and 3-4 % of the wall
+        time of a link-only fleet round trip (interleaved A/B runs), and
+        tests/net/test_link_fast_paths.py checks that it gives what the general path gives."""
         stats = self.stats
         stats.messages_sent += 1
         stats.bytes_offered += size_bytes
