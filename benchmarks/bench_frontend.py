@@ -18,7 +18,7 @@ import pytest
 from simulator.paths import results_dir, shared_data_dir
 from simulator.slam.frontend_config import FrontendConfig
 from simulator.slam.packet import decode_keyframe, encode_keyframe, raw_size
-from simulator.slam.vo import frontend_for_sequence
+from simulator.system.sequence_vo import frontend_for_sequence
 from simulator.world.tum import TumSequence
 
 CODECS = [("zlib", 6), ("zlib", 1), ("zstd", 3), ("lz4", 0), ("none", 0)]

@@ -1,7 +1,7 @@
 """The layering of docs/architecture: dependencies point downwards only.
 
 cli -> experiment -> system -> {net, slam, world}; slam and world know nothing of simulated time
-(no simpy), net knows nothing of SLAM.
+(no simpy) nor of each other (both use the leaf simulator.camera), net knows nothing of SLAM.
 """
 
 import ast
@@ -11,8 +11,8 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parent.parent / "simulator"
 FORBIDDEN = {
-    "slam": ("simpy", "simulator.net", "simulator.system", "simulator.experiment", "simulator.cli"),
-    "world": ("simpy", "simulator.net", "simulator.system", "simulator.experiment", "simulator.cli"),
+    "slam": ("simpy", "simulator.world", "simulator.net", "simulator.system", "simulator.experiment", "simulator.cli"),
+    "world": ("simpy", "simulator.slam", "simulator.net", "simulator.system", "simulator.experiment", "simulator.cli"),
     "net": ("simulator.slam", "simulator.world", "simulator.system", "simulator.experiment", "simulator.cli"),
     "system": ("simulator.experiment", "simulator.cli"),
     "experiment": ("simulator.cli",),

@@ -6,10 +6,11 @@ from typing import Any
 
 from rich.console import Console
 
+from simulator.output_paths import FileCheck, check_file_target
 from simulator.paths import shared_data_dir
 from simulator.slam.vocabulary import load_dbow2
 from simulator.system.calibration import calibrate
-from simulator.system.cost_model import DEFAULT_CALIBRATION
+from simulator.system.cost_model import DEFAULT_CALIBRATION, CostModel
 
 
 def register(sub: Any) -> None:
@@ -20,7 +21,11 @@ def register(sub: Any) -> None:
     parser.set_defaults(handler=main)
 
 
+CALIBRATION_FILE = FileCheck(frozenset(CostModel.OPERATIONS))
+
+
 def main(args: argparse.Namespace) -> int:
+    check_file_target(args.out, is_ours=CALIBRATION_FILE, what="a calibration file")
     sequences = args.sequences or [shared_data_dir() / "tum" / "fr1_rpy_100"]
     vocabulary = load_dbow2(shared_data_dir() / "vocabulary" / "small_voc.yml.gz")
     console = Console()

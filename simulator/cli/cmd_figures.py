@@ -13,6 +13,7 @@ from rich.table import Table
 from simulator.experiment.executors import PointOutcome
 from simulator.experiment.figures import make_figures
 from simulator.experiment.pipeline import default_sweep_files, run_all_sweeps
+from simulator.output_paths import check_results_root
 from simulator.paths import results_dir
 
 
@@ -40,6 +41,7 @@ def _status_counter(status: Status, label: str) -> Callable[[PointOutcome], None
 def main(args: argparse.Namespace) -> int:
     console = Console()
     root = args.results if args.results is not None else results_dir()
+    check_results_root(root)  # before any sweep runs: never write into a folder slamsim did not make
     failed = 0
     if args.run_sweeps:
         files = args.sweeps or default_sweep_files()

@@ -9,6 +9,7 @@ from rich.table import Table
 
 from simulator.experiment.runner import run_scenario
 from simulator.experiment.scenario import load_scenario
+from simulator.output_paths import Replace
 
 
 def register(sub: Any) -> None:
@@ -16,6 +17,7 @@ def register(sub: Any) -> None:
     parser.add_argument("scenario", type=Path, help="scenario YAML file")
     parser.add_argument("--out", type=Path, default=None, help="run folder (default results/runs/<name>-<hash>)")
     parser.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    parser.add_argument("--force", action="store_true", help="replace an existing run folder at --out")
     parser.set_defaults(handler=main)
 
 
@@ -89,7 +91,8 @@ def main(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario, seed=args.seed)
     console = Console()
     with console.status(f"running {scenario.name}"):
-        result = run_scenario(scenario, out_dir=args.out, base_dir=args.scenario.parent)
+        replace = Replace.RUN_FOLDER if args.force else Replace.NOTHING
+        result = run_scenario(scenario, out_dir=args.out, base_dir=args.scenario.parent, replace=replace)
     status = result.status if result.failure_cause is None else f"{result.status}: {result.failure_cause}"
     console.print(summary_table(result.metrics, f"{scenario.name} (seed {scenario.seed}) - {status}"))
     console.print(f"run folder: {result.run_dir}")

@@ -9,7 +9,7 @@ from pydantic import ValidationError
 
 from simulator.errors import ConfigError
 from simulator.slam.frontend_config import FrontendConfig
-from simulator.slam.vo import run_vo
+from simulator.system.sequence_vo import run_vo
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -34,6 +34,7 @@ from simulator.errors import ConfigError
 from simulator.experiment.runner import run_scenario
 from simulator.experiment.scenario import Scenario, SourceKind, load_scenario, read_yaml_mapping
 from simulator.net.config import GilbertElliottLoss, LinkConfig, NoLoss, TimeoutMode
+from simulator.output_paths import Replace
 
 log = logging.getLogger(__name__)
 BYTES_PER_MB = 1_000_000
@@ -222,7 +223,9 @@ def run_checks(checks: list[Check], out_dir: Path | None = None) -> CheckReport:
         root = Path(out_dir) if out_dir is not None else Path(tmp)
         for i, check in enumerate(checks):
             run_dir = root / f"{i:02d}-{check.scenario.name}"
-            result = run_scenario(check.scenario, out_dir=run_dir, base_dir=check.scenario_file.parent)
+            result = run_scenario(
+                check.scenario, out_dir=run_dir, base_dir=check.scenario_file.parent, replace=Replace.RUN_FOLDER
+            )
             row = evaluate(check, result.metrics, result.status, run_dir)
             log.info("check %s: %s (Q_t max %d, bound %d)", check.name, row.status, row.q_max, row.q_bound)
             rows.append(row)

@@ -21,6 +21,7 @@ from typing import Any
 
 from simulator.errors import SlamsimError
 from simulator.experiment.store import write_json_atomically
+from simulator.output_paths import Replace
 
 log = logging.getLogger(__name__)
 
@@ -54,7 +55,10 @@ def execute_point(task: PointTask) -> PointOutcome:
     run_dir = Path(task.run_dir)
     try:
         scenario = scenario_from_dict(task.raw, task.scenario_file)
-        result = run_scenario(scenario, out_dir=run_dir, base_dir=Path(task.scenario_file).parent)
+        # the point's folder is inside the sweep's own store (checked by run_sweep): replace what is there
+        result = run_scenario(
+            scenario, out_dir=run_dir, base_dir=Path(task.scenario_file).parent, replace=Replace.OWNED
+        )
     except Exception as exc:  # a failing point is recorded and the sweep goes on
         message = str(exc) if isinstance(exc, SlamsimError) else f"{type(exc).__name__}: {exc}"
         log.warning("point %d failed: %s", task.index, message)

@@ -21,6 +21,7 @@ import pyarrow.parquet as pq
 from simulator.code_digest import simulator_code_digest
 from simulator.experiment.columns import RecordColumns, RunColumns, TraceColumns, run_columns
 from simulator.net.link import FATE_NAMES, Fate
+from simulator.output_paths import Replace, check_run_folder_target
 from simulator.system.fabric import LinkTrace, NetworkFabric
 
 VERSIONED_PACKAGES = (
@@ -107,9 +108,12 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
     path.write_text(json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n")
 
 
-def write_atomically(out_dir: Path, fill: Callable[[Path], None]) -> None:
-    """Call `fill(tmp_dir)` then move tmp_dir to out_dir, replacing an older folder."""
+def write_atomically(out_dir: Path, fill: Callable[[Path], None], *, replace: Replace = Replace.NOTHING) -> None:
+    """Call `fill(tmp_dir)` then move tmp_dir to out_dir. `out_dir` must be missing, an empty folder, or
+    what `replace` allows; anything else is refused before `fill` runs and again before the move
+    (simulator.output_paths), so a typo never replaces a user's folder, file or device."""
     out_dir = Path(out_dir)
+    check_run_folder_target(out_dir, replace=replace)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = out_dir.with_name(f".{out_dir.name}.partial-{os.getpid()}")
     if tmp.exists():
@@ -117,16 +121,21 @@ def write_atomically(out_dir: Path, fill: Callable[[Path], None]) -> None:
     tmp.mkdir()
     try:
         fill(tmp)
+        check_run_folder_target(out_dir, replace=replace)  # it may have appeared while we ran
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    if out_dir.exists():
+    if out_dir.exists() and not _is_empty_folder(out_dir):
         old = out_dir.with_name(f".{out_dir.name}.old-{os.getpid()}")
         os.replace(out_dir, old)
         os.replace(tmp, out_dir)
         shutil.rmtree(old, ignore_errors=True)
     else:
-        os.replace(tmp, out_dir)
+        os.replace(tmp, out_dir)  # rename(2) replaces an empty folder
+
+
+def _is_empty_folder(path: Path) -> bool:
+    return path.is_dir() and next(path.iterdir(), None) is None
 
 
 def run_record(

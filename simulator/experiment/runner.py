@@ -11,6 +11,7 @@ from simulator.experiment.columns import run_columns
 from simulator.experiment.metrics import run_metrics
 from simulator.experiment.run_folder import now_utc, run_record, write_atomically, write_json, write_tables
 from simulator.experiment.scenario import Scenario, SourceKind, config_hash, resolved_config
+from simulator.output_paths import Replace
 from simulator.paths import results_dir
 from simulator.system.link_only import SimOutcome, cyclic_gc_paused, run_link_only
 
@@ -54,9 +55,17 @@ def simulate(scenario: Scenario, base_dir: Path | None = None, work_dir: Path | 
     return run_slam_system(scenario, base_dir=base_dir, work_dir=work_dir)
 
 
-def run_scenario(scenario: Scenario, out_dir: Path | None = None, base_dir: Path | None = None) -> RunResult:
-    """Simulate `scenario` and write run.json, timeseries.parquet and messages.parquet."""
-    out_dir = Path(out_dir) if out_dir is not None else default_run_dir(scenario)
+def run_scenario(
+    scenario: Scenario, out_dir: Path | None = None, base_dir: Path | None = None, *, replace: Replace = Replace.NOTHING
+) -> RunResult:
+    """Simulate `scenario` and write run.json, timeseries.parquet and messages.parquet into `out_dir`.
+
+    `out_dir` must be missing, an empty folder, or what `replace` allows (`simulator.output_paths`);
+    the default folder, results/runs/<name>-<hash>, may hold an earlier run of the same config, which
+    is replaced."""
+    if out_dir is None:
+        out_dir, replace = default_run_dir(scenario), Replace.RUN_FOLDER
+    out_dir = Path(out_dir)
     started_at = now_utc()
     wall_start = time.perf_counter()
     outcome: SimOutcome | None = None
@@ -83,7 +92,7 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, base_dir: Path
         write_json(folder / "run.json", record)
         result.update(record=record, metrics=metrics)
 
-    write_atomically(out_dir, fill)
+    write_atomically(out_dir, fill, replace=replace)
     assert outcome is not None  # set by fill
     log.info("run %s written to %s", scenario.name, out_dir)
     return RunResult(

@@ -12,6 +12,7 @@ from simulator.experiment.executors import OnDone, PointOutcome, PointTask, run_
 from simulator.experiment.store import SweepStore, default_sweep_dir
 from simulator.experiment.summary import build_summary, write_summary
 from simulator.experiment.sweep import Sweep
+from simulator.output_paths import check_sweep_root
 
 log = logging.getLogger(__name__)
 
@@ -57,6 +58,7 @@ def run_sweep(
     """Run `sweep` into `out_dir` (default results/runs/sweeps/<name>/). `on_start(n_todo, n_skipped)`
     and `on_done(outcome)` feed a progress display."""
     store = SweepStore(out_dir if out_dir is not None else default_sweep_dir(sweep.name))
+    check_sweep_root(store.root)
     store.root.mkdir(parents=True, exist_ok=True)
     store.write_description(sweep.describe())
     tasks, skipped = pending_tasks(sweep, store)

@@ -42,7 +42,7 @@ from dataclasses import asdict, dataclass
 import cv2
 import numpy as np
 
-from simulator.slam.camera import CameraIntrinsics
+from simulator.camera import CameraIntrinsics
 from simulator.slam.features import Features, OrbExtractor, to_gray
 from simulator.slam.frontend_config import FrontendConfig
 from simulator.slam.keyframe import Keyframe

@@ -4,7 +4,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from simulator.slam.camera import CameraIntrinsics
+from simulator.camera import CameraIntrinsics
 
 
 @dataclass

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from simulator.slam.camera import CameraIntrinsics
+from simulator.camera import CameraIntrinsics
 from simulator.slam.keyframe import Keyframe
 from simulator.slam.vocabulary import BowVector
 

@@ -49,8 +49,8 @@ import lz4.frame
 import numpy as np
 import zstandard
 
+from simulator.camera import CameraIntrinsics
 from simulator.errors import PacketError
-from simulator.slam.camera import CameraIntrinsics
 from simulator.slam.frontend_config import Codec, DepthEncoding
 from simulator.slam.keyframe import Keyframe
 

@@ -25,7 +25,7 @@ from simulator.paths import cache_dir
 from simulator.slam.frontend import TrackingWork
 from simulator.slam.frontend_config import FrontendConfig
 from simulator.slam.packet import encode_keyframe, raw_size
-from simulator.slam.vo import frontend_for_sequence
+from simulator.system.sequence_vo import frontend_for_sequence
 from simulator.world.cache import cache_key, file_sha256, verify_entry, write_manifest
 from simulator.world.tum import TumSequence
 

@@ -11,7 +11,7 @@ from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from simulator.slam.camera import TUM_DEPTH_FACTOR, CameraIntrinsics
+from simulator.camera import TUM_DEPTH_FACTOR, CameraIntrinsics
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 Point2 = tuple[float, float]

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from simulator.slam.camera import CameraIntrinsics
+from simulator.camera import CameraIntrinsics
 
 # Columns: the optical frame's axes in the base frame (x_opt = -y_base, y_opt = -z_base, z_opt = x_base).
 BASE_R_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])

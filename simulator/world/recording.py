@@ -11,6 +11,7 @@ from __future__ import annotations
 import itertools
 import logging
 import math
+import os
 import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -20,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from simulator.errors import CacheError, ConfigError
+from simulator.output_paths import check_parent
 from simulator.rng import component_rng
 from simulator.world import cache
 from simulator.world.clearance import ROBOT_RADIUS_M, path_clearance_m
@@ -229,6 +231,8 @@ def record_world(
     file's folder). `verify_checksums=False` checks a cached entry's file set and sizes only, not its
     SHA-256 sums (for sweeps that reuse the same frames many times).
     """
+    if out_dir is not None:
+        check_link_targets(out_dir, list(range(len(world.robots))))
     scene = load_scene(world.scene, scene_dir)
     for agent_id, robot in enumerate(world.robots):
         clearance = path_clearance_m(scene, robot.waypoints_m, robot.loop)
@@ -256,13 +260,28 @@ def record_world(
     return results
 
 
+def check_link_targets(out_dir: Path, agent_ids: list[int]) -> None:
+    """`out_dir` must be missing or a folder; an existing `agent<i>` in it may be replaced only if it
+    is a symbolic link into the frame cache (an earlier `slamsim record --out`), never a user's file,
+    folder or link elsewhere. Checked before rendering, and again before linking."""
+    check_parent(out_dir)
+    if (out_dir.exists() or out_dir.is_symlink()) and not out_dir.is_dir():
+        raise ConfigError(f"{out_dir} exists and is not a folder; choose another --out")
+    frames_root = cache.frames_root().resolve()
+    for agent_id in agent_ids:
+        link = out_dir / f"agent{agent_id}"
+        if link.is_symlink() and not Path(os.readlink(link)).resolve().is_relative_to(frames_root):
+            raise ConfigError(f"{link} is a link that slamsim did not make; remove it or choose another --out")
+        if link.exists() and not link.is_symlink():
+            raise ConfigError(f"{link} exists and is not a link; remove it or choose another --out")
+
+
 def link_sequences(results: list[RecordedSequence], out_dir: Path) -> None:
-    """Place `out_dir/agent<i>` symlinks to the cached sequences (replacing older links)."""
+    """Place `out_dir/agent<i>` symlinks to the cached sequences (replacing links of an earlier record)."""
+    check_link_targets(out_dir, [r.agent_id for r in results])
     out_dir.mkdir(parents=True, exist_ok=True)
     for r in results:
         link = out_dir / f"agent{r.agent_id}"
         if link.is_symlink():
             link.unlink()
-        elif link.exists():
-            raise ConfigError(f"{link} exists and is not a link; remove it or choose another --out")
         link.symlink_to(r.path.resolve(), target_is_directory=True)

@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 import pybullet as pb
 
-from simulator.slam.camera import CameraIntrinsics
+from simulator.camera import CameraIntrinsics
 from simulator.world.geometry import gl_projection_matrix, gl_view_matrix, linearize_depth
 from simulator.world.scene_build import BuiltScene, build_scene
 from simulator.world.scene_spec import SceneSpec

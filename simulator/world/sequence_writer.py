@@ -10,7 +10,7 @@ import numpy as np
 import yaml
 from scipy.spatial.transform import Rotation
 
-from simulator.slam.camera import CameraIntrinsics
+from simulator.camera import CameraIntrinsics
 
 EPOCH_S = 1000.0  # timestamp of frame 0
 # Lossless PNG settings chosen by measurement on rendered 640x480 frames: colour at zlib level 1 with

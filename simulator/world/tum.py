@@ -36,8 +36,8 @@ import numpy as np
 import yaml
 from scipy.spatial.transform import Rotation
 
+from simulator.camera import TUM_DEFAULT, TUM_FR1, CameraIntrinsics
 from simulator.errors import DataError
-from simulator.slam.camera import TUM_DEFAULT, TUM_FR1, CameraIntrinsics
 
 log = logging.getLogger(__name__)
 

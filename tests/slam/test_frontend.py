@@ -7,14 +7,14 @@ from evo.core.trajectory import PoseTrajectory3D
 from evo.tools import file_interface
 from pydantic import ValidationError
 
-from simulator.slam.camera import TUM_FR1
+from simulator.camera import TUM_FR1
 from simulator.slam.frontend import Frontend
 from simulator.slam.frontend_config import FrontendConfig
 from simulator.slam.keyframe_selection import KeyframeReason, KeyframeRule, relative_motion
 from simulator.slam.local_map import LocalMap, WindowKeyframe
 from simulator.slam.memory import M_POINT_BYTES, M_POSE_BYTES, WindowMemory
 from simulator.slam.packet import decode_keyframe, encode_keyframe, raw_size
-from simulator.slam.vo import frontend_for_sequence, run_vo
+from simulator.system.sequence_vo import frontend_for_sequence, run_vo
 from simulator.world.tum import TumSequence
 
 

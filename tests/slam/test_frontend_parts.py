@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from simulator.slam.camera import TUM_DEFAULT
+from simulator.camera import TUM_DEFAULT
 from simulator.slam.features import bucket_select
 from simulator.slam.matching import brute_force_match, guided_match, hamming, radius_pairs
 from simulator.slam.measurements import DepthSampler, rolling_shutter_correct, undistort

@@ -8,7 +8,7 @@ from evo.core.trajectory import PoseTrajectory3D
 from evo.tools import file_interface
 
 from simulator.slam.frontend_config import FrontendConfig
-from simulator.slam.vo import run_vo
+from simulator.system.sequence_vo import run_vo
 
 SCENE = {
     "name": "frontend_room",

@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from simulator.camera import TUM_FR1, CameraIntrinsics
 from simulator.errors import PacketError
-from simulator.slam.camera import TUM_FR1, CameraIntrinsics
 from simulator.slam.keyframe import Keyframe
 from simulator.slam.packet import (
     HEADER_LEN,

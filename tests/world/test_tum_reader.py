@@ -10,8 +10,8 @@ from evo.tools import file_interface
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from simulator.camera import TUM_DEFAULT, TUM_FR1, CameraIntrinsics
 from simulator.errors import DataError
-from simulator.slam.camera import TUM_DEFAULT, TUM_FR1, CameraIntrinsics
 from simulator.world.tum import (
     TUM_FR1_DISTORTION,
     TumSequence,

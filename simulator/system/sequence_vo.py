@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from simulator.slam.camera import CameraIntrinsics
+from simulator.camera import CameraIntrinsics
 from simulator.slam.frontend import FrameResult, Frontend
 from simulator.slam.frontend_config import FrontendConfig
 from simulator.slam.keyframe import Keyframe
