@@ -92,6 +92,24 @@ def resolve_location(root: type[BaseModel], loc: tuple[Any, ...]) -> tuple[list[
     return shown, _strip_optional(tp)
 
 
+MAX_SHOWN_CHARS = 60
+
+
+def shown_value(value: Any) -> str:
+    """A value as the error line shows it: short ones as written, long ones summarised (a
+    100,000-item list or a 5,000-digit integer must not become a 5 MB error line)."""
+    text = repr(value) if isinstance(value, str) else str(value)
+    if len(text) <= MAX_SHOWN_CHARS:
+        return text
+    if isinstance(value, list | tuple):
+        return f"a list of {len(value):,} items"
+    if isinstance(value, dict):
+        return f"a mapping of {len(value):,} keys"
+    if isinstance(value, int):
+        return f"{text[:12]}... (an integer of {len(text.lstrip('-')):,} digits)"
+    return text[: MAX_SHOWN_CHARS - 3] + "..."
+
+
 def format_error(file: Path | str, root: type[BaseModel], error: dict[str, Any], prefix: tuple[Any, ...] = ()) -> str:
     loc = tuple(error.get("loc", ()))
     kind = error.get("type", "")
@@ -126,12 +144,18 @@ def format_error(file: Path | str, root: type[BaseModel], error: dict[str, Any],
         ctx = error.get("ctx", {})
         symbol, key = _BOUND_MESSAGES[kind]
         message = f"must be {symbol} {ctx.get(key)}"
+    elif kind == "too_short" and "min_length" in error.get("ctx", {}):
+        n = error["ctx"]["min_length"]
+        message = f"must have at least {n} item{'s' if n != 1 else ''}"
+    elif kind == "too_long" and "max_length" in error.get("ctx", {}):
+        n = error["ctx"]["max_length"]
+        message = f"must have at most {n:,} item{'s' if n != 1 else ''}"
     elif kind in ("too_short", "too_long"):
         message = "has the wrong number of items"
     if message.startswith(("must", "is ", "has ")) and kind != "union_tag_invalid":
         text = f"{file}: {path} {message}"
         if kind != "missing" and "input" in error:
-            text += f", got {error['input']!r}" if isinstance(error["input"], str) else f", got {error['input']}"
+            text += f", got {shown_value(error['input'])}"
         return text
     return f"{file}: {path}: {message}"
 

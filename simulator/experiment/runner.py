@@ -10,7 +10,7 @@ from simulator.errors import ConfigError
 from simulator.experiment.columns import run_columns
 from simulator.experiment.metrics import run_metrics
 from simulator.experiment.run_folder import now_utc, run_record, write_atomically, write_json, write_tables
-from simulator.experiment.scenario import Scenario, SourceKind, config_hash, resolved_config
+from simulator.experiment.scenario import Scenario, SourceKind, config_hash, resolved_config, run_folder_name
 from simulator.output_paths import Replace
 from simulator.paths import results_dir
 from simulator.system.link_only import SimOutcome, cyclic_gc_paused, run_link_only
@@ -29,7 +29,7 @@ class RunResult:
 
 
 def default_run_dir(scenario: Scenario) -> Path:
-    return results_dir() / "runs" / f"{scenario.name}-{config_hash(scenario)}"
+    return results_dir() / "runs" / run_folder_name(scenario)
 
 
 def simulate(scenario: Scenario, base_dir: Path | None = None, work_dir: Path | None = None) -> SimOutcome:

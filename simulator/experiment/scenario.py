@@ -3,17 +3,19 @@
 import copy
 import hashlib
 import json
+import re
+import unicodedata
 from enum import StrEnum
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
-import yaml
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from simulator.config_errors import validated
-from simulator.config_types import NonNegativeFloat, PositiveFloat, PositiveInt, StrictModel
+from simulator.config_types import DurationS, NonNegativeDurationS, Seed, StrictModel, in_range
 from simulator.errors import ConfigError
-from simulator.net.config import NetworkConfig, ProtocolConfig
+from simulator.input_files import read_yaml_mapping
+from simulator.net.config import LinkConfig, NetworkConfig, ProtocolConfig
 from simulator.slam.backend_config import BackendConfig
 from simulator.slam.frontend_config import FrontendConfig
 from simulator.system.config import (
@@ -35,13 +37,28 @@ class SourceKind(StrEnum):
     TUM = "tum"  # real TUM RGB-D sequences, one per agent
 
 
+MAX_AGENTS = 1_000_000  # (a run of many agents is also held to the pre-flight size limit)
+MAX_NAME_CHARS = 200
+
+
+def check_name(value: str) -> str:
+    """A scenario or sweep name: 1-200 printable characters (it becomes part of folder names)."""
+    if not value.strip():
+        raise ValueError("must be a non-empty name")
+    if len(value) > MAX_NAME_CHARS:
+        raise ValueError(f"must be at most {MAX_NAME_CHARS} characters (it has {len(value)})")
+    if any(unicodedata.category(c).startswith("C") for c in value):
+        raise ValueError("must not hold control characters (NUL, newline, ...)")
+    return value
+
+
 class Scenario(StrictModel):
     name: str
     description: str = ""
-    seed: int = 0
-    duration_s: PositiveFloat
-    drain_s: NonNegativeFloat = 30.0  # after the sources stop, let queues drain (ends early when empty)
-    agents: PositiveInt = 2
+    seed: Seed = 0
+    duration_s: DurationS
+    drain_s: NonNegativeDurationS = 30.0  # after the sources stop, let queues drain (ends early when empty)
+    agents: Annotated[int, in_range(1, MAX_AGENTS)] = 2
     source: SourceKind = SourceKind.SYNTHETIC
     synthetic: SyntheticSourceConfig = Field(default_factory=SyntheticSourceConfig)
     link: NetworkConfig = Field(default_factory=NetworkConfig)
@@ -57,6 +74,11 @@ class Scenario(StrictModel):
     tum: TumSourceConfig | None = None  # source: tum (real sequences)
     frontend: FrontendConfig = Field(default_factory=FrontendConfig)  # the edge's visual odometry
     backend: BackendConfig = Field(default_factory=BackendConfig)  # the cloud's loop closure, graph, maps
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, value: str) -> str:
+        return check_name(value)
 
     @model_validator(mode="after")
     def _cells(self) -> "Scenario":
@@ -78,34 +100,34 @@ class Scenario(StrictModel):
         cell = self.link.agents_per_cell
         if cell is not None and cell > self.agents:
             raise ValueError(f"link.agents_per_cell ({cell}) is larger than agents ({self.agents})")
+        if self.source is SourceKind.SYNTHETIC and self.synthetic.size_distribution == "constant":
+            _must_fit("link.uplink", self.link.uplink, int(self.synthetic.mean_size_mb * 1e6), "a keyframe")
+        _must_fit("link.downlink", self.link.downlink, self.protocol.ack_size_bytes, "an ACK")
         return self
 
 
-def read_yaml_mapping(path: Path) -> dict[str, Any]:
-    """Read a YAML file that must hold a mapping; errors name the file (and line)."""
-    try:
-        text = Path(path).read_text()
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark
-        where = f":{mark.line + 1}:{mark.column + 1}" if mark is not None else ""
-        raise ConfigError(f"{path}{where}: YAML syntax error: {exc.problem}") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: YAML error: {exc}") from None
-    if data is None:
-        raise ConfigError(f"{path}: the file is empty")
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping of keys at the top level, got {type(data).__name__}")
-    return data
+def _must_fit(where: str, link: LinkConfig, size_bytes: int, what: str) -> None:
+    """A message larger than a rate-limited link's drop-tail queue is refused every time it is sent:
+    the run would 'complete' having delivered nothing, so such a scenario is an error."""
+    if not link.rate_limited:
+        return
+    packets = -(-size_bytes // link.mtu_bytes)
+    limit = link.queue.limit_packets
+    if limit is not None and packets > limit:
+        raise ValueError(
+            f"{what} of {size_bytes:,} bytes is {packets:,} packets of {where}.mtu_bytes, more than its queue holds "
+            f"({where}.queue.packets: {limit:,}): it could never be sent; raise the queue limit"
+        )
+    if link.queue.bytes is not None and size_bytes > link.queue.bytes:
+        raise ValueError(
+            f"{what} of {size_bytes:,} bytes is larger than {where}.queue.bytes ({link.queue.bytes:,}): it could "
+            "never be sent; raise the queue limit"
+        )
 
 
-def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
-    """Set `link.uplink.bandwidth_mbps` in a nested dict, creating mappings on the way."""
+def set_dotted(data: dict[str, Any], dotted: str, value: Any, where: Path | str = "overrides") -> None:
+    """Set `link.uplink.bandwidth_mbps` in a nested dict, creating mappings on the way (errors name
+    `where`, the file that asked for it)."""
     keys = dotted.split(".")
     node = data
     for key in keys[:-1]:
@@ -113,7 +135,7 @@ def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
         if child is None:
             child = node[key] = {}
         if not isinstance(child, dict):
-            raise ConfigError(f"cannot set {dotted}: {key} is not a mapping")
+            raise ConfigError(f"{where}: cannot set {dotted}: {key} is not a mapping")
         node = child
     node[keys[-1]] = value
 
@@ -164,10 +186,13 @@ def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None, see
     return scenario_from_dict(raw, path)
 
 
-def load_raw_scenario(path: Path, overrides: dict[str, Any] | None = None, seed: int | None = None) -> dict[str, Any]:
+def load_raw_scenario(
+    path: Path, overrides: dict[str, Any] | None = None, seed: int | None = None, where: Path | str | None = None
+) -> dict[str, Any]:
+    """The scenario file's mapping with `overrides` (dotted path -> value, from `where`) applied."""
     raw = copy.deepcopy(read_yaml_mapping(path))
     for dotted, value in (overrides or {}).items():
-        set_dotted(raw, dotted, value)
+        set_dotted(raw, dotted, value, where if where is not None else path)
     if seed is not None:
         raw["seed"] = seed
     _resolve_relative_paths(raw, path.parent)
@@ -177,6 +202,21 @@ def load_raw_scenario(path: Path, overrides: dict[str, Any] | None = None, seed:
 
 def resolved_config(scenario: Scenario) -> dict[str, Any]:
     return scenario.model_dump(mode="json")
+
+
+FOLDER_NAME_CHARS = 80  # of the name part; the config hash keeps folder names unique
+
+
+def folder_name(name: str, config_hash: str) -> str:
+    """`<name>-<hash>` with the name made safe for any file system: only letters, digits and ._+=-
+    (anything else, path separators and NUL included, becomes '_'), no leading dot, at most
+    FOLDER_NAME_CHARS characters. `name: ../../x` cannot leave the results folder."""
+    safe = re.sub(r"[^A-Za-z0-9._+=-]+", "_", name).lstrip(".")[:FOLDER_NAME_CHARS] or "run"
+    return f"{safe}-{config_hash}"
+
+
+def run_folder_name(scenario: Scenario) -> str:
+    return folder_name(scenario.name, config_hash(scenario))
 
 
 def config_hash(scenario: Scenario) -> str:

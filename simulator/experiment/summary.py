@@ -5,6 +5,7 @@ only when some run reports them, so link-only summaries stay narrow.
 """
 
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -12,22 +13,8 @@ import pandas as pd
 import pyarrow.parquet as pq
 
 from simulator.experiment.store import SweepStore
+from simulator.experiment.summary_columns import AGENT_METRICS, CORE_METRICS, LATENCY_KEYS, OPTIONAL_METRICS
 from simulator.experiment.sweep import Sweep, SweepPoint
-
-CORE_METRICS = (
-    "keyframes_generated", "keyframes_inserted", "keyframes_acked", "keyframes_dropped",
-    "keyframes_queued_at_end", "duplicates_inserted", "cloud_input_kf_ratio", "q_max", "q_p99",
-    "m_edge_max_bytes", "retransmissions", "sim_end_s",
-)
-LATENCY_KEYS = ("mean", "p50", "p99", "max")
-OPTIONAL_METRICS = (
-    "ape_rmse_cloud_m", "ape_rmse_edge_m", "rpe_rmse_cloud_m", "rpe_rmse_edge_m", "loops_intra", "loops_inter",
-    "loops_rejected", "keyframes_processed", "tracking_ms_median", "tracking_ms_mean", "runtime_s",
-)
-AGENT_METRICS = (
-    "keyframes_generated", "keyframes_processed", "cloud_input_kf_ratio", "q_max", "ape_rmse_cloud_m",
-    "ape_rmse_edge_m",
-)
 
 
 def _finite(value: Any) -> Any:
@@ -79,9 +66,26 @@ def point_row(sweep: Sweep, store: SweepStore, point: SweepPoint) -> dict[str, A
     return row
 
 
+def _one_type_per_column(frame: pd.DataFrame) -> pd.DataFrame:
+    """Parquet columns have one type: an axis whose labels mix kinds (1, "one", true) is written as text."""
+    for column in frame.columns:
+        if frame[column].dtype != object:
+            continue
+        kinds = {_kind(v) for v in frame[column] if v is not None and not (isinstance(v, float) and math.isnan(v))}
+        if len(kinds) > 1:
+            frame[column] = [None if v is None else str(v) for v in frame[column]]
+    return frame
+
+
+def _kind(value: Any) -> str:
+    if isinstance(value, bool):
+        return "bool"
+    return "number" if isinstance(value, int | float) else type(value).__name__
+
+
 def build_summary(sweep: Sweep, store: SweepStore) -> pd.DataFrame:
     rows = [point_row(sweep, store, p) for p in sweep.points]
-    frame = pd.DataFrame(rows)
+    frame = _one_type_per_column(pd.DataFrame(rows))
     agent_columns = [c for c in frame.columns if c.startswith("agent")]
     others = [c for c in frame.columns if c not in agent_columns]
     return frame[others + sorted(agent_columns, key=_agent_sort_key)]
@@ -93,12 +97,18 @@ def _agent_sort_key(column: str) -> tuple[int, str]:
 
 
 def write_summary(frame: pd.DataFrame, root: Path) -> tuple[Path, Path]:
+    """Both files through temporary names of this process (two sweeps into one folder never share
+    one), renamed into place; a failed write leaves no temporary behind."""
     parquet, csv = root / "summary.parquet", root / "summary.csv"
-    tmp_parquet, tmp_csv = root / ".summary.parquet.tmp", root / ".summary.csv.tmp"
-    frame.to_parquet(tmp_parquet, index=False)
-    frame.to_csv(tmp_csv, index=False)
-    tmp_parquet.replace(parquet)
-    tmp_csv.replace(csv)
+    tmp_parquet, tmp_csv = (root / f".{p.name}.tmp-{os.getpid()}" for p in (parquet, csv))
+    try:
+        frame.to_parquet(tmp_parquet, index=False)
+        frame.to_csv(tmp_csv, index=False)
+        tmp_parquet.replace(parquet)
+        tmp_csv.replace(csv)
+    finally:
+        tmp_parquet.unlink(missing_ok=True)
+        tmp_csv.unlink(missing_ok=True)
     return parquet, csv
 
 

@@ -19,31 +19,33 @@ before anything runs.
 import itertools
 import json
 import math
+import re
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 from pydantic import Field, field_validator, model_validator
 
 from simulator.config_errors import validated
-from simulator.config_types import PositiveInt, StrictModel
+from simulator.config_types import StrictModel, in_range
 from simulator.errors import ConfigError
 from simulator.experiment.scenario import (
     Scenario,
     config_hash,
+    folder_name,
     load_raw_scenario,
     read_yaml_mapping,
     scenario_from_dict,
 )
+from simulator.experiment.summary_columns import is_summary_column
 from simulator.rng import derived_seed
 
 SCENARIO_AXIS = "scenario"
 SCENARIO_AXIS_NAME = "scenario_file"  # its summary column ("scenario" holds the scenario's name)
-RESERVED_NAMES = frozenset({
-    "sweep", "experiment", "point", "repeat", "scenario", "source", "seed", "config_hash", "run_dir", "status",
-    "failure_cause", "error", "wall_time_s",
-})
+MAX_REPEATS = 1000
+MAX_POINTS = 10_000  # every point is validated while expanding, and each is at least one run
+_PLAIN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+=-]{0,79}")
 
 
 class Experiment(StrEnum):
@@ -73,7 +75,7 @@ class AxisSpec(StrictModel):
 
     values: list[Any] = Field(min_length=1)
     labels: list[Any] | None = None
-    name: str | None = None
+    name: Annotated[str, Field(min_length=1, max_length=200)] | None = None
 
     @model_validator(mode="after")
     def _labels_match(self) -> "AxisSpec":
@@ -88,15 +90,22 @@ class SweepFile(StrictModel):
     experiment: Experiment = Experiment.OTHER
     base: Path | None = None
     set: dict[str, Any] = Field(default_factory=dict)
-    axes: dict[str, AxisSpec | list[Any]] = Field(default_factory=dict)
+    axes: dict[str, AxisSpec] = Field(default_factory=dict)  # a plain list is its `values`
     mode: SweepMode = SweepMode.GRID
-    repeats: PositiveInt = 1
+    repeats: Annotated[int, in_range(1, MAX_REPEATS)] = 1
 
     @field_validator("name")
     @classmethod
     def _name_is_a_folder(cls, value: str) -> str:
-        if not value or "/" in value or value.startswith("."):
-            raise ValueError("must be a plain folder name")
+        if not _PLAIN_NAME.fullmatch(value):
+            raise ValueError("must be a plain folder name: up to 80 letters, digits and . _ + = - (no leading .)")
+        return value
+
+    @field_validator("axes", mode="before")
+    @classmethod
+    def _plain_lists_are_values(cls, value: Any) -> Any:
+        if isinstance(value, dict):
+            return {k: {"values": v} if isinstance(v, list) else v for k, v in value.items()}
         return value
 
     @model_validator(mode="after")
@@ -105,15 +114,15 @@ class SweepFile(StrictModel):
             raise ValueError(f"needs a base scenario or a '{SCENARIO_AXIS}' axis")
         if self.base is not None and SCENARIO_AXIS in self.axes:
             raise ValueError(f"give either base or a '{SCENARIO_AXIS}' axis, not both")
+        lengths = [len(v.values) for v in self.axes.values()]
         if self.mode is SweepMode.ZIP:
-            lengths = {len(_spec(v).values) for v in self.axes.values()}
-            if len(lengths) > 1:
-                raise ValueError(f"mode zip needs axes of equal length, got lengths {sorted(lengths)}")
+            if len(set(lengths)) > 1:
+                raise ValueError(f"mode zip needs axes of equal length, got lengths {sorted(set(lengths))}")
+            lengths = lengths[:1]
+        points = math.prod(lengths) * self.repeats
+        if points > MAX_POINTS:
+            raise ValueError(f"expands to {points:,} points (axes x repeats), more than the limit of {MAX_POINTS:,}")
         return self
-
-
-def _spec(axis: AxisSpec | list[Any]) -> AxisSpec:
-    return axis if isinstance(axis, AxisSpec) else AxisSpec(values=axis)
 
 
 @dataclass(frozen=True)
@@ -140,7 +149,7 @@ class SweepPoint:
 
     @property
     def folder_name(self) -> str:
-        return f"{self.scenario_name}-{self.config_hash}"
+        return folder_name(self.scenario_name, self.config_hash)
 
 
 @dataclass(frozen=True)
@@ -165,25 +174,31 @@ class Sweep:
         }
 
 
+INT64_MAX = 2**63 - 1
+
+
 def _label(value: Any) -> Any:
-    if value is None or isinstance(value, bool | int | float | str):
+    """A summary cell for an axis value: a scalar as is, anything else (a list of outage windows, a
+    mapping, an integer beyond int64) as its JSON text."""
+    if value is None or isinstance(value, bool | float | str):
         return value
-    return json.dumps(value, sort_keys=True)
+    if isinstance(value, int) and -INT64_MAX - 1 <= value <= INT64_MAX:
+        return value
+    return json.dumps(value, sort_keys=True, default=str)
 
 
 def _axes(spec: SweepFile, source_file: Path) -> list[Axis]:
     sweep_dir = source_file.parent
     axes = []
-    for path, raw_axis in spec.axes.items():
-        axis = _spec(raw_axis)
+    for path, axis in spec.axes.items():
         values: list[Any] = list(axis.values)
         default_labels: list[Any] = [_label(v) for v in values]
         if path == SCENARIO_AXIS:
             values = [str((sweep_dir / str(v)).resolve()) for v in values]
             default_labels = [Path(str(v)).stem for v in axis.values]
-        labels = list(axis.labels) if axis.labels is not None else default_labels
+        labels = [_label(v) for v in axis.labels] if axis.labels is not None else default_labels
         name = axis.name or (SCENARIO_AXIS_NAME if path == SCENARIO_AXIS else path.split(".")[-1])
-        if name in RESERVED_NAMES:
+        if is_summary_column(name):
             raise ConfigError(
                 f"{source_file}: axes.{path}: axis name '{name}' is a summary column, give another 'name'"
             )
@@ -236,11 +251,12 @@ def _point(
     index: int, repeat: int, repeats: int, axis_values: dict[str, Any], scenario_file: Path,
     overrides: dict[str, Any], source_file: Path,
 ) -> SweepPoint:
-    raw = load_raw_scenario(scenario_file, overrides)
-    if repeats > 1:
-        raw["seed"] = derived_seed(int(raw.get("seed", 0)), "repeat", repeat)
     where = f"{source_file} (point {index}: {_describe(axis_values)})"
+    raw = load_raw_scenario(scenario_file, overrides, where=where)
     scenario: Scenario = scenario_from_dict(raw, where)
+    if repeats > 1:  # from the validated seed: a bad one is named, never coerced
+        raw["seed"] = derived_seed(scenario.seed, "repeat", repeat)
+        scenario = scenario_from_dict(raw, where)
     return SweepPoint(
         index=index, repeat=repeat, axis_values=dict(axis_values), scenario_file=scenario_file, raw=raw,
         seed=scenario.seed, config_hash=config_hash(scenario), scenario_name=scenario.name,

@@ -2,18 +2,28 @@
 
 from enum import StrEnum
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
 from simulator.config_types import (
+    MAX_DURATION_S,
     Correlation,
-    NonNegativeFloat,
-    PositiveFloat,
-    PositiveInt,
+    Count,
+    DelayMs,
+    Megabytes,
     Probability,
     StrictModel,
+    in_range,
 )
+
+# Link capacity: 1 kbit/s to 1 Tbit/s (beyond, a keyframe's serialization time underflows the
+# float64 clock or a slow link's overflows any run).
+BandwidthMbps = Annotated[float, in_range(0.001, 1e6, unit="Mbit/s")]
+# A retransmission timeout may be as long as any run ("never time out" in a test is 1e7 ms).
+TimeoutMs = Annotated[float, in_range(0, MAX_DURATION_S * 1000, low_open=True, unit="ms")]
+OutageTimeS = Annotated[float, in_range(0, MAX_DURATION_S, unit="s")]
+MeanPeriodS = Annotated[float, in_range(1e-6, MAX_DURATION_S, unit="s")]
 
 
 class JitterDistribution(StrEnum):
@@ -65,12 +75,12 @@ LossConfig = NoLoss | BernoulliLoss | GilbertElliottLoss
 class RandomOutages(StrictModel):
     """Exponential on/off periods, like `mm-onoff`: the link starts on."""
 
-    mean_on_s: PositiveFloat
-    mean_off_s: PositiveFloat
+    mean_on_s: MeanPeriodS
+    mean_off_s: MeanPeriodS
 
 
 class OutageConfig(StrictModel):
-    windows_s: list[tuple[NonNegativeFloat, NonNegativeFloat]] = Field(default_factory=list)
+    windows_s: list[tuple[OutageTimeS, OutageTimeS]] = Field(default_factory=list, max_length=100_000)
     random: RandomOutages | None = None
 
     @model_validator(mode="after")
@@ -90,14 +100,14 @@ class TraceConfig(StrictModel):
 
     format: Literal["mahimahi", "pensieve"]
     path: Path
-    scale: PositiveFloat = 1.0  # multiply the trace's capacity
+    scale: Annotated[float, in_range(1e-6, 1e6)] = 1.0  # multiply the trace's capacity
 
 
 class QueueLimit(StrictModel):
     """Drop-tail limit of the link's buffer, in packets (netem `limit`, default 1000) or in bytes."""
 
-    packets: PositiveInt | None = None
-    bytes: PositiveInt | None = None
+    packets: Count | None = None
+    bytes: Annotated[int, in_range(1, 10**15, unit="bytes")] | None = None
 
     @model_validator(mode="after")
     def _one_unit(self) -> "QueueLimit":
@@ -115,13 +125,13 @@ class QueueLimit(StrictModel):
 class LinkConfig(StrictModel):
     """One direction of a link. `bandwidth_mbps: null` and no trace = no rate limit (pure delay)."""
 
-    bandwidth_mbps: PositiveFloat | None = None
+    bandwidth_mbps: BandwidthMbps | None = None
     trace: TraceConfig | None = None
     queue: QueueLimit = Field(default_factory=QueueLimit)
-    mtu_bytes: PositiveInt = 1500
+    mtu_bytes: Annotated[int, in_range(68, 65535, unit="bytes")] = 1500  # IPv4's minimum to its largest datagram
     loss_unit: LossUnit = LossUnit.MESSAGE
-    delay_ms: NonNegativeFloat = 0.0
-    jitter_ms: NonNegativeFloat = 0.0
+    delay_ms: DelayMs = 0.0
+    jitter_ms: DelayMs = 0.0
     jitter_distribution: JitterDistribution = JitterDistribution.UNIFORM
     jitter_correlation: Correlation = 0.0
     loss: LossConfig = Field(default_factory=NoLoss, discriminator="model")
@@ -142,7 +152,7 @@ class LinkConfig(StrictModel):
 class NetworkConfig(StrictModel):
     uplink: LinkConfig = Field(default_factory=LinkConfig)
     downlink: LinkConfig = Field(default_factory=lambda: LinkConfig(delay_ms=0.06))
-    agents_per_cell: PositiveInt | None = None  # None: one uplink per agent; N: N agents share one
+    agents_per_cell: Count | None = None  # None: one uplink per agent; N: N agents share one
 
 
 class QueuePolicy(StrEnum):
@@ -159,21 +169,21 @@ class TimeoutMode(StrEnum):
 class ProtocolConfig(StrictModel):
     """Upload-acknowledge-release: the edge keeps a keyframe in Q_t until the cloud's ACK."""
 
-    ack_timeout_ms: PositiveFloat = 1000.0  # T_ack (the minimum in adaptive mode)
+    ack_timeout_ms: TimeoutMs = 1000.0  # T_ack (the minimum in adaptive mode)
     ack_timeout_mode: TimeoutMode = TimeoutMode.FIXED
-    backoff_factor: PositiveFloat = 2.0  # timeout multiplies by this on each retry ...
-    max_timeout_ms: PositiveFloat = 8000.0  # ... up to this
-    max_retries: PositiveInt | None = None  # None: retry until acknowledged (the paper's mechanism)
-    window: PositiveInt = 4  # at most this many keyframes in flight (sent, not yet acked or timed out)
-    ack_size_bytes: PositiveInt = 64
-    budget_mb: PositiveFloat = 256.0  # memory budget of Q_t (bytes of held keyframes)
-    max_queue_keyframes: PositiveInt | None = None  # optional count cap of Q_t
+    # timeout multiplies by this on each retry (at most 1000: the protocol tabulates factor**63) ...
+    backoff_factor: Annotated[float, in_range(1, 1000)] = 2.0
+    max_timeout_ms: TimeoutMs = 8000.0  # ... up to this
+    max_retries: Count | None = None  # None: retry until acknowledged (the paper's mechanism)
+    # at most this many keyframes in flight (sent, not yet acked or timed out)
+    window: Annotated[int, in_range(1, 10**6)] = 4
+    ack_size_bytes: Annotated[int, in_range(1, 65535, unit="bytes")] = 64
+    budget_mb: Megabytes = 256.0  # memory budget of Q_t (bytes of held keyframes)
+    max_queue_keyframes: Count | None = None  # optional count cap of Q_t
     policy: QueuePolicy = QueuePolicy.DROP_OLDEST
 
     @model_validator(mode="after")
     def _backoff(self) -> "ProtocolConfig":
-        if self.backoff_factor < 1:
-            raise ValueError(f"backoff_factor must be >= 1, got {self.backoff_factor}")
         if self.max_timeout_ms < self.ack_timeout_ms:
             raise ValueError("max_timeout_ms must be >= ack_timeout_ms")
         return self

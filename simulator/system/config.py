@@ -2,11 +2,20 @@
 
 from enum import StrEnum
 from pathlib import Path
-from typing import Literal, Protocol
+from typing import Annotated, Literal, Protocol
 
 from pydantic import Field
 
-from simulator.config_types import NonNegativeFloat, PositiveFloat, PositiveInt, StrictModel
+from simulator.config_types import (
+    MAX_DURATION_S,
+    MAX_RATE_HZ,
+    DelayMs,
+    Megabytes,
+    NonNegativeMegabytes,
+    SpeedFactor,
+    StrictModel,
+    in_range,
+)
 from simulator.net.config import NetworkConfig, ProtocolConfig
 from simulator.slam.backend_config import BackendConfig
 from simulator.slam.frontend_config import FrontendConfig
@@ -17,36 +26,38 @@ class SyntheticSourceConfig(StrictModel):
     """Keyframe arrivals for link-only runs (paper baseline: about 1.9 Hz and 0.50 MB)."""
 
     arrival: Literal["periodic", "poisson"] = "periodic"
-    rate_hz: PositiveFloat = 1.9
+    rate_hz: Annotated[float, in_range(1e-6, MAX_RATE_HZ, unit="Hz")] = 1.9
     size_distribution: Literal["constant", "normal", "lognormal"] = "constant"
-    mean_size_mb: PositiveFloat = 0.50
-    std_size_mb: NonNegativeFloat = 0.0
+    # 1 byte to 10 GB: sizes are int64 bytes, and a lognormal tail must stay inside them
+    mean_size_mb: Annotated[float, in_range(1e-6, 1e4, unit="MB")] = 0.50
+    std_size_mb: Annotated[float, in_range(0, 1e4, unit="MB")] = 0.0
     random_phase: bool = True  # periodic agents start at a random offset within one period
 
 
 class MemoryConfig(StrictModel):
     """Eq. 1: M_edge(t) = M_0 + W * m_win + Q_t * m_kf (m_kf from the real bytes held)."""
 
-    base_mb: NonNegativeFloat = 120.0  # M_0
-    window_keyframes: PositiveInt = 10  # W (synthetic mode; the frontend's own W otherwise)
-    window_keyframe_kb: NonNegativeFloat = 44.0  # m_win (synthetic): 1000 points x (12 B xyz + 32 B ORB)
-    budget_mb: PositiveFloat | None = None  # the edge's memory budget; None = unlimited
+    base_mb: NonNegativeMegabytes = 120.0  # M_0
+    window_keyframes: Annotated[int, in_range(1, 10**6)] = 10  # W (synthetic mode; the frontend's own W otherwise)
+    # m_win (synthetic): 1000 points x (12 B xyz + 32 B ORB)
+    window_keyframe_kb: Annotated[float, in_range(0, 1e6, unit="kB")] = 44.0
+    budget_mb: Megabytes | None = None  # the edge's memory budget; None = unlimited
 
 
 class CloudConfig(StrictModel):
     """The cloud server: its cores run packet decoding in parallel and the backend one keyframe at a
     time (the graph and maps are shared state)."""
 
-    ack_delay_ms: NonNegativeFloat = 0.0  # link-only mode: time from arrival to ACK
-    cores: PositiveInt = 8
-    speed: PositiveFloat = 1.0  # relative to the calibration host
+    ack_delay_ms: DelayMs = 0.0  # link-only mode: time from arrival to ACK
+    cores: Annotated[int, in_range(1, 100_000)] = 8
+    speed: SpeedFactor = 1.0  # relative to the calibration host
 
 
 class EdgeConfig(StrictModel):
     """Each agent's onboard computer. In local mode the backend shares these cores with tracking."""
 
-    cores: PositiveInt = 2
-    speed: PositiveFloat = 1.0  # relative to the calibration host (e.g. 0.3 for an embedded board)
+    cores: Annotated[int, in_range(1, 100_000)] = 2
+    speed: SpeedFactor = 1.0  # relative to the calibration host (e.g. 0.3 for an embedded board)
 
 
 class Mode(StrEnum):
@@ -66,7 +77,8 @@ class TumSourceConfig(StrictModel):
 
 
 class OutputConfig(StrictModel):
-    timeseries_interval_s: PositiveFloat = 1.0  # link state sampling (Q_t is recorded at every change)
+    # link state sampling (Q_t is recorded at every change)
+    timeseries_interval_s: Annotated[float, in_range(1e-3, MAX_DURATION_S, unit="s")] = 1.0
     write_messages: bool = True
 
 

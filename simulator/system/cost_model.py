@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from simulator.errors import DataError
+from simulator.input_files import read_json
 
 DEFAULT_CALIBRATION = Path(__file__).with_name("default_calibration.json")
 
@@ -75,10 +76,7 @@ class CostModel:
 
 def load_cost_model(path: Path | None = None) -> CostModel:
     path = Path(path) if path is not None else DEFAULT_CALIBRATION
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise DataError(f"{path}: no such calibration file (run `slamsim calibrate`)") from None
-    except json.JSONDecodeError as exc:
-        raise DataError(f"{path}: invalid JSON at line {exc.lineno}") from None
+    if not path.exists():
+        raise DataError(f"{path}: no such calibration file (run `slamsim calibrate`)")
+    data = read_json(path, error=DataError)  # decoding, nesting, non-finite numbers: one line
     return CostModel.from_json(data, str(path))

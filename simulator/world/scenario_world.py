@@ -9,10 +9,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
 from simulator.config_errors import validated
 from simulator.errors import ConfigError
+from simulator.input_files import read_yaml_mapping
+from simulator.rng import MAX_SEED
 from simulator.world.config import WorldConfig
 
 
@@ -27,21 +27,14 @@ class WorldRequest:
 
 def load_world_request(path: Path) -> WorldRequest:
     """Validate the world-related keys of a scenario YAML; errors name the file and the key path."""
-    try:
-        data = yaml.safe_load(Path(path).read_text())
-    except OSError as exc:
-        raise ConfigError(f"cannot read scenario {path}: {exc.strerror}") from exc
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping at the top level")
+    data = read_yaml_mapping(path)  # bounded, UTF-8, finite numbers (simulator.input_files)
     if data.get("world") is None:
         raise ConfigError(f"{path}: no world: section (nothing to record)")
     duration = data.get("duration_s")
     if isinstance(duration, bool) or not isinstance(duration, int | float) or duration <= 0:
         raise ConfigError(f"{path}: duration_s must be a positive number, got {duration!r}")
     seed = data.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ConfigError(f"{path}: seed must be a non-negative integer, got {seed!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+        raise ConfigError(f"{path}: seed must be an integer in [0, {MAX_SEED}], got {seed!r}")
     world = validated(WorldConfig, data["world"], path, prefix=("world",))
     return WorldRequest(str(data.get("name", Path(path).stem)), world, float(duration), seed, Path(path))

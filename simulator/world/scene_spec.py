@@ -10,11 +10,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field
 
 from simulator.config_errors import validated
-from simulator.errors import ConfigError
+from simulator.input_files import read_yaml
 from simulator.paths import PROJECT_ROOT
 
 WORLDS_DIR = PROJECT_ROOT / "scenarios" / "worlds"
@@ -120,10 +119,5 @@ def resolve_scene_path(scene: str, base_dir: Path | None = None) -> Path:
 def load_scene(scene: str | Path, base_dir: Path | None = None) -> SceneSpec:
     """Load and validate a scene YAML; errors name the file and the bad key."""
     path = scene if isinstance(scene, Path) else resolve_scene_path(scene, base_dir)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ConfigError(f"scene {scene!r}: cannot read {path}: {exc.strerror}") from exc
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+    data = read_yaml(path)  # bounded, UTF-8, finite numbers (simulator.input_files)
     return validated(SceneSpec, data, path)

@@ -73,7 +73,7 @@ def test_cli_run_prints_a_table_and_exit_zero(tmp_path, capsys):
     "body,needle",
     [
         (None, "no such file"),
-        ("name: t\nduration_s: -1\n", "duration_s must be > 0, got -1"),
+        ("name: t\nduration_s: -1\n", "duration_s must be in (0, 1e9] s, got -1"),
     ],
 )
 def test_cli_user_errors_are_one_line_with_exit_2(tmp_path, body, needle):

@@ -21,7 +21,7 @@ def write(tmp_path, text, name="bad.yaml"):
             "link:\n  uplink:\n    loss: {model: bernoulli, rate: 1.5}\n",
             r"bad.yaml: link.uplink.loss.rate must be in \[0, 1\], got 1.5$",
         ),
-        ("link:\n  uplink:\n    bandwidth_mbps: -5\n", r"bad.yaml: link.uplink.bandwidth_mbps must be > 0, got -5$"),
+        ("link:\n  uplink:\n    bandwidth_mbps: -5\n", r"bad.yaml: link.uplink.bandwidth_mbps must be in \[0.001, 1e6\] Mbit/s, got -5$"),
         (
             "link:\n  uplink:\n    bandwith_mbps: 5\n",
             r"bad.yaml: link.uplink: unknown key 'bandwith_mbps' \(did you mean 'bandwidth_mbps'\?\)",
@@ -102,6 +102,6 @@ def test_several_problems_are_named_on_one_line_then_counted(tmp_path):
     message = str(info.value)
     assert "\n" not in message and message.count("bad.yaml") == 1
     assert message.endswith(
-        "bad.yaml: duration_s must be > 0, got -3; agents must be > 0, got 0; "
-        "link.uplink.bandwidth_mbps must be > 0, got -5 (and 1 more)"
+        "bad.yaml: duration_s must be in (0, 1e9] s, got -3; agents must be in [1, 1000000], got 0; "
+        "link.uplink.bandwidth_mbps must be in [0.001, 1e6] Mbit/s, got -5 (and 1 more)"
     )

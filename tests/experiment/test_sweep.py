@@ -70,7 +70,7 @@ axes: {link.uplink.bandwidth_mbps: [10, 20], link.uplink.delay_ms: [5, 6]}
      r"link.uplink.loss.model must be one of|link.uplink.loss"),
     ("name: x\naxes: {link.uplink.delay_ms: [1]}\n", r"s.yaml: \(top level\): needs a base scenario or a 'scenario' axis"),
     ("name: x\nbase: BASELINE\nrepeat: 2\n", r"s.yaml: \(top level\): unknown key 'repeat' \(did you mean 'repeats'\?\)"),
-    ("name: x\nbase: BASELINE\nrepeats: 0\n", r"s.yaml: repeats must be > 0, got 0"),
+    ("name: x\nbase: BASELINE\nrepeats: 0\n", r"s.yaml: repeats must be in \[1, 1000\], got 0"),
     ("name: x\nbase: nothere.yaml\n", r"nothere.yaml: no such file"),
     ("name: x\nbase: BASELINE\naxes: {link.uplink.delay_ms: {values: [1, 2], labels: [a]}}\n",
      r"s.yaml: axes.link.uplink.delay_ms.*has 1 labels for 2 values"),

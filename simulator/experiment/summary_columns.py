@@ -1,0 +1,32 @@
+"""The columns of a sweep's summary.parquet, so a sweep file's axis names can be checked against them
+(an axis called `q_max` would otherwise be overwritten by the metric of that name)."""
+
+import re
+
+POINT_COLUMNS = (
+    "sweep", "experiment", "point", "repeat", "scenario", "source", "seed", "config_hash", "run_dir", "status",
+    "failure_cause", "error", "wall_time_s",
+)
+CORE_METRICS = (
+    "keyframes_generated", "keyframes_inserted", "keyframes_acked", "keyframes_dropped",
+    "keyframes_queued_at_end", "duplicates_inserted", "cloud_input_kf_ratio", "q_max", "q_p99",
+    "m_edge_max_bytes", "retransmissions", "sim_end_s",
+)
+LATENCY_KEYS = ("mean", "p50", "p99", "max")
+LATENCY_COLUMNS = tuple(f"upload_latency_{key}_s" for key in LATENCY_KEYS)
+DERIVED_COLUMNS = ("offered_load_mbps",)
+OPTIONAL_METRICS = (
+    "ape_rmse_cloud_m", "ape_rmse_edge_m", "rpe_rmse_cloud_m", "rpe_rmse_edge_m", "loops_intra", "loops_inter",
+    "loops_rejected", "keyframes_processed", "tracking_ms_median", "tracking_ms_mean", "runtime_s",
+)
+AGENT_METRICS = (
+    "keyframes_generated", "keyframes_processed", "cloud_input_kf_ratio", "q_max", "ape_rmse_cloud_m",
+    "ape_rmse_edge_m",
+)
+SUMMARY_COLUMNS = frozenset((*POINT_COLUMNS, *CORE_METRICS, *LATENCY_COLUMNS, *DERIVED_COLUMNS, *OPTIONAL_METRICS))
+_AGENT_COLUMN = re.compile(r"agent\d+_.+")
+
+
+def is_summary_column(name: str) -> bool:
+    """True for a column that summary.parquet fills itself (point fields, metrics, per-agent metrics)."""
+    return name in SUMMARY_COLUMNS or _AGENT_COLUMN.fullmatch(name) is not None
