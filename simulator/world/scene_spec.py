@@ -13,6 +13,7 @@ from typing import Annotated
 from pydantic import BaseModel, ConfigDict, Field
 
 from simulator.config_errors import validated
+from simulator.errors import ConfigError
 from simulator.input_files import read_yaml
 from simulator.paths import PROJECT_ROOT
 
@@ -119,5 +120,7 @@ def resolve_scene_path(scene: str, base_dir: Path | None = None) -> Path:
 def load_scene(scene: str | Path, base_dir: Path | None = None) -> SceneSpec:
     """Load and validate a scene YAML; errors name the file and the bad key."""
     path = scene if isinstance(scene, Path) else resolve_scene_path(scene, base_dir)
+    if not path.exists():
+        raise ConfigError(f"scene {scene!r}: cannot read {path}: no such file")
     data = read_yaml(path)  # bounded, UTF-8, finite numbers (simulator.input_files)
     return validated(SceneSpec, data, path)

@@ -5,7 +5,6 @@ import json
 import os
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -15,6 +14,7 @@ from simulator.experiment.scenario import config_hash, load_scenario, run_folder
 from simulator.input_files import MAX_YAML_DEPTH, read_json, read_yaml
 from simulator.rng import MAX_SEED, component_rng
 from simulator.system.cost_model import load_cost_model
+from tests.experiment.helpers import assert_one_line_error
 
 BASE = "name: t\nduration_s: 10\n"
 
@@ -47,11 +47,8 @@ def alias_bomb(levels: int = 9, width: int = 10) -> str:
     ],
 )
 def test_hostile_yaml_is_one_line(tmp_path, content, message):
-    started = time.perf_counter()
-    with pytest.raises(ConfigError, match=message) as info:
-        load_scenario(write(tmp_path, content))
-    assert "\n" not in str(info.value)
-    assert time.perf_counter() - started < 2.0  # refused, not expanded
+    path = write(tmp_path, content)
+    assert_one_line_error(lambda: load_scenario(path), message, within_s=2.0, error=ConfigError)  # not expanded
 
 
 def test_a_folder_or_a_pipe_is_not_read(tmp_path):
@@ -102,9 +99,8 @@ def test_a_folder_or_a_pipe_is_not_read(tmp_path):
     ],
 )
 def test_out_of_range_and_non_finite_values_name_key_and_bound(tmp_path, body, message):
-    with pytest.raises(ConfigError, match=message) as info:
-        load_scenario(write(tmp_path, BASE + body))
-    assert "\n" not in str(info.value)
+    path = write(tmp_path, BASE + body)
+    assert_one_line_error(lambda: load_scenario(path), message, error=ConfigError)
 
 
 def test_the_bounds_themselves_run_and_complete():

@@ -1,8 +1,6 @@
 """Hostile sweep files of issue 18: each a one-line error before anything runs, or a summary that
 survives odd labels, and point folders that stay inside the sweep's store."""
 
-import time
-
 import pandas as pd
 import pytest
 
@@ -10,6 +8,7 @@ from simulator.errors import ConfigError
 from simulator.experiment.sweep import load_sweep
 from simulator.experiment.sweep_runner import run_sweep
 from simulator.paths import PROJECT_ROOT
+from tests.experiment.helpers import assert_one_line_error
 
 BASELINE = PROJECT_ROOT / "scenarios/link/baseline_2agents.yaml"
 
@@ -43,11 +42,8 @@ def write(tmp_path, text, name="s.yaml"):
     ("name: x\nbase: BASELINE\naxes: {a: {values: [1], labels: [.nan]}}\n", r"axes.a.labels\[0\] must be a finite number"),
 ])
 def test_bad_sweep_files_are_one_line_errors(tmp_path, text, message):
-    started = time.perf_counter()
-    with pytest.raises(ConfigError, match=message) as info:
-        load_sweep(write(tmp_path, text))
-    assert "\n" not in str(info.value)
-    assert time.perf_counter() - started < 5.0
+    path = write(tmp_path, text)
+    assert_one_line_error(lambda: load_sweep(path), message, error=ConfigError)
 
 
 def test_list_and_mixed_labels_reach_the_summary(tmp_path):
