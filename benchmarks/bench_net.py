@@ -48,12 +48,9 @@ def test_fleet_link_only_round_trips_per_second(bench_report):
     rates, walls, ratios = [], [], []
     for _ in range(3):
         simpy_rate = bare_timeouts_per_s()
-        out = run_link_only(
-            seed=s.seed, n_agents=s.agents, duration_s=s.duration_s, drain_s=s.drain_s, source=s.synthetic,
-            network=s.link, protocol=s.protocol, memory=s.memory, cloud=s.cloud, output=s.output,
-        )
-        n = sum(u.stats.generated for u in out.fabric.uploaders.values())
-        assert out.fabric.receiver.stats.inserted == n  # every keyframe made it
+        out = run_link_only(s)
+        n = sum(a.uploader.generated for a in out.agents.values())
+        assert sum(a.inbox.inserted for a in out.agents.values()) == n  # every keyframe made it
         rates.append(n / out.wall_time_s)
         walls.append(out.wall_time_s)
         ratios.append(rates[-1] / simpy_rate)

@@ -27,12 +27,8 @@ def fleet_run(duration_s: float) -> int:
 
     raw = copy.deepcopy(FLEET)
     raw["duration_s"] = duration_s
-    s = scenario_from_dict(raw)
-    out = run_link_only(
-        seed=s.seed, n_agents=s.agents, duration_s=s.duration_s, drain_s=s.drain_s, source=s.synthetic,
-        network=s.link, protocol=s.protocol, memory=s.memory, cloud=s.cloud, output=s.output,
-    )
-    return sum(u.stats.generated for u in out.fabric.uploaders.values())
+    out = run_link_only(scenario_from_dict(raw))
+    return sum(a.uploader.generated for a in out.agents.values())
 
 
 def instructions(duration_s: float) -> tuple[int, int]:

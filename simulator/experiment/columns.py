@@ -11,8 +11,7 @@ from operator import attrgetter
 
 import numpy as np
 
-from simulator.net.protocol import KeyframeRecord
-from simulator.system.fabric import NetworkFabric
+from simulator.system.outcome import KeyframeRecord, QueueStep, RecordStatus, SimOutcome
 
 TraceColumns = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # t_s, q, queue_bytes, fixed_bytes
 
@@ -69,9 +68,9 @@ class RecordColumns:
 
     @property
     def status(self) -> np.ndarray:
-        """KeyframeRecord.status for every record: acked, else dropped, else queued."""
-        dropped = np.where(np.isnan(self.dropped_s), "queued", "dropped")
-        return np.where(np.isnan(self.acked_s), dropped, "acked")
+        """KeyframeRecord.status for every record (RecordStatus values): acked, else dropped, else queued."""
+        dropped = np.where(np.isnan(self.dropped_s), RecordStatus.QUEUED.value, RecordStatus.DROPPED.value)
+        return np.where(np.isnan(self.acked_s), dropped, RecordStatus.ACKED.value)
 
 
 def record_columns(records: list[KeyframeRecord]) -> RecordColumns:
@@ -95,7 +94,7 @@ def record_columns(records: list[KeyframeRecord]) -> RecordColumns:
     )
 
 
-def trace_columns(trace: list[tuple[float, int, int, int]]) -> TraceColumns:
+def trace_columns(trace: list[QueueStep]) -> TraceColumns:
     """An uploader's trace as (t_s, q, queue_bytes, fixed_bytes) arrays (float64, int64, int64, int64)."""
     t, q, queue_bytes, fixed = zip(*trace, strict=True) if trace else ((), (), (), ())
     n = len(t)
@@ -111,7 +110,7 @@ def trace_columns(trace: list[tuple[float, int, int, int]]) -> TraceColumns:
 class RunColumns:
     """Everything a run's metrics and tables read: built once per run."""
 
-    records: RecordColumns  # every record, agent after agent (NetworkFabric.records() order)
+    records: RecordColumns  # every record, agent after agent (SimOutcome.records() order)
     agent_rows: dict[int, tuple[int, int]]  # agent -> its records' rows [start, stop)
     traces: dict[int, TraceColumns]  # agent -> its Q_t trace
 
@@ -119,13 +118,13 @@ class RunColumns:
         return self.records.rows(*self.agent_rows[agent])
 
 
-def run_columns(fabric: NetworkFabric) -> RunColumns:
+def run_columns(outcome: SimOutcome) -> RunColumns:
     agent_rows, start = {}, 0
-    for agent, uploader in fabric.uploaders.items():
-        agent_rows[agent] = (start, start + len(uploader.records))
-        start += len(uploader.records)
+    for agent, agent_outcome in outcome.agents.items():
+        agent_rows[agent] = (start, start + len(agent_outcome.records))
+        start += len(agent_outcome.records)
     return RunColumns(
-        records=record_columns(fabric.records()),
+        records=record_columns(outcome.records()),
         agent_rows=agent_rows,
-        traces={agent: trace_columns(uploader.trace) for agent, uploader in fabric.uploaders.items()},
+        traces={agent: trace_columns(a.queue_trace) for agent, a in outcome.agents.items()},
     )

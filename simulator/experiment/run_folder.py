@@ -20,9 +20,8 @@ import pyarrow.parquet as pq
 
 from simulator.code_digest import simulator_code_digest
 from simulator.experiment.columns import RecordColumns, RunColumns, TraceColumns, run_columns
-from simulator.net.link import FATE_NAMES, Fate
 from simulator.output_paths import Replace, check_run_folder_target
-from simulator.system.fabric import LinkTrace, NetworkFabric
+from simulator.system.outcome import FATE_NAMES, Fate, LinkTrace, SimOutcome
 
 VERSIONED_PACKAGES = (
     "slamsim",
@@ -167,11 +166,11 @@ def run_record(
 
 
 def write_tables(
-    folder: Path, fabric: NetworkFabric, write_messages: bool = True, columns: RunColumns | None = None
+    folder: Path, outcome: SimOutcome, write_messages: bool = True, columns: RunColumns | None = None
 ) -> None:
-    """`columns`: run_columns(fabric), if already built."""
-    columns = columns if columns is not None else run_columns(fabric)
-    pq.write_table(timeseries_table(columns.traces, fabric.link_trace), folder / "timeseries.parquet")
+    """`columns`: run_columns(outcome), if already built."""
+    columns = columns if columns is not None else run_columns(outcome)
+    pq.write_table(timeseries_table(columns.traces, outcome.link_trace), folder / "timeseries.parquet")
     if write_messages:
         pq.write_table(messages_table(columns.records), folder / "messages.parquet")
 

@@ -6,14 +6,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from simulator.errors import ConfigError
 from simulator.experiment.columns import run_columns
 from simulator.experiment.metrics import run_metrics
 from simulator.experiment.run_folder import now_utc, run_record, write_atomically, write_json, write_tables
 from simulator.experiment.scenario import Scenario, SourceKind, config_hash, resolved_config, run_folder_name
 from simulator.output_paths import Replace
 from simulator.paths import results_dir
-from simulator.system.link_only import SimOutcome, cyclic_gc_paused, run_link_only
+from simulator.system.link_only import cyclic_gc_paused, run_link_only
+from simulator.system.outcome import SimOutcome
 
 log = logging.getLogger(__name__)
 
@@ -33,25 +33,11 @@ def default_run_dir(scenario: Scenario) -> Path:
 
 
 def simulate(scenario: Scenario, base_dir: Path | None = None, work_dir: Path | None = None) -> SimOutcome:
-    """Run the simulation only (no files): the link-only or the full SLAM system."""
+    """Run the simulation only (no files): the link-only or the full SLAM system, on the same spec."""
     if scenario.source is SourceKind.SYNTHETIC:
-        return run_link_only(
-            seed=scenario.seed,
-            n_agents=scenario.agents,
-            duration_s=scenario.duration_s,
-            drain_s=scenario.drain_s,
-            source=scenario.synthetic,
-            network=scenario.link,
-            protocol=scenario.protocol,
-            memory=scenario.memory,
-            cloud=scenario.cloud,
-            output=scenario.output,
-            base_dir=base_dir,
-        )
-    try:
-        from simulator.system.slam_run import run_slam_system
-    except ModuleNotFoundError as exc:  # pragma: no cover - until the system layer exists
-        raise ConfigError(f"source '{scenario.source}' needs the SLAM system layer: {exc}") from None
+        return run_link_only(scenario, base_dir=base_dir, work_dir=work_dir)
+    from simulator.system.slam_run import run_slam_system  # here: it imports OpenCV and GTSAM
+
     return run_slam_system(scenario, base_dir=base_dir, work_dir=work_dir)
 
 
@@ -75,9 +61,9 @@ def run_scenario(
         nonlocal outcome
         outcome = simulate(scenario, base_dir, work_dir=folder)
         with cyclic_gc_paused():  # millions of live records: a collection would walk them all, for nothing
-            columns = run_columns(outcome.fabric)
+            columns = run_columns(outcome)
             metrics = run_metrics(outcome, columns)
-            write_tables(folder, outcome.fabric, scenario.output.write_messages, columns)
+            write_tables(folder, outcome, scenario.output.write_messages, columns)
         record = run_record(
             scenario_name=scenario.name,
             seed=scenario.seed,

@@ -5,7 +5,6 @@ import hashlib
 import json
 import re
 import unicodedata
-from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -24,18 +23,12 @@ from simulator.system.config import (
     MemoryConfig,
     Mode,
     OutputConfig,
+    SourceKind,
     SyntheticSourceConfig,
     Timing,
     TumSourceConfig,
 )
 from simulator.world.config import WorldConfig
-
-
-class SourceKind(StrEnum):
-    SYNTHETIC = "synthetic"  # link-only: keyframes of a given rate and size feed the protocol
-    WORLD = "world"  # frames rendered from the scenario's world, through the real frontend
-    TUM = "tum"  # real TUM RGB-D sequences, one per agent
-
 
 MAX_AGENTS = 1_000_000  # (a run of many agents is also held to the pre-flight size limit)
 MAX_NAME_CHARS = 200

@@ -46,7 +46,7 @@ DELIVERED, LOST, QUEUE_FULL, CORRUPTED = Fate.DELIVERED, Fate.LOST, Fate.QUEUE_F
 class LinkStats:
     messages_sent: int = 0
     bytes_offered: int = 0
-    bytes_served: float = 0.0  # bytes that crossed the bottleneck (includes later-lost messages)
+    bytes_admitted: float = 0.0  # bytes let into the bottleneck queue (served by now: Link.bytes_served_by)
     delivered: int = 0
     lost: int = 0
     queue_full: int = 0
@@ -128,6 +128,13 @@ class Link:
         if self.curve is None:
             return float(self._held_bytes) if now < self._held_until else 0.0
         return max(0.0, self._served_to - self.curve.bytes_by(now))
+
+    def bytes_served_by(self, now: float) -> float:
+        """Bytes that have left the bottleneck by `now` (later-lost messages included): those admitted,
+        less what still waits. Never more than `capacity_bytes(0, now)`. 0 without a rate limit."""
+        if self.curve is None:
+            return 0.0
+        return self.stats.bytes_admitted - self.backlog_bytes(now)
 
     def backlog_packets(self, now: float) -> int:
         if self.curve is None:
@@ -284,7 +291,7 @@ class Link:
         self._served_to = end
         self._queue.append((start, end, n_packets))
         self._queued_packets += n_packets
-        self.stats.bytes_served += size_bytes
+        self.stats.bytes_admitted += size_bytes
         return end
 
     def capacity_bytes(self, t0: float, t1: float) -> float:

@@ -12,7 +12,8 @@ import numpy as np
 import simpy
 
 from simulator.errors import PacketError
-from simulator.net.protocol import KeyframeRecord
+from simulator.net.receiver import AgentInbox
+from simulator.net.records import KeyframeRecord
 from simulator.slam.backend import CloudBackend, ProcessReport
 from simulator.slam.keyframe import Keyframe
 from simulator.slam.packet import decode_keyframe
@@ -32,7 +33,8 @@ def corrupt(payload: bytes, rng: np.random.Generator) -> bytes:
 
 
 class BackendHost:
-    """A CloudBackend on a Processor (the cloud's, or the edge's own in local single-device mode)."""
+    """A CloudBackend on a Processor (the cloud's, or the edge's own in local single-device mode).
+    Its `ingest` is the net layer's `CloudIngest`: decode, insert, then report to the agent's inbox."""
 
     def __init__(
         self,
@@ -63,13 +65,12 @@ class BackendHost:
         env.process(self._worker())
 
     # --- ingest: decode, insert, then ACK ------------------------------------------------------------
-    def ingest(
-        self, record: KeyframeRecord, payload: object, corrupted: bool, done: Callable[[KeyframeRecord, bool], None]
-    ) -> None:
-        self.env.process(self._decode(record, payload, corrupted, done))
+    def ingest(self, record: KeyframeRecord, payload: object, corrupted: bool, inbox: AgentInbox) -> None:
+        """net.receiver.CloudIngest: a copy arrived; `inbox.ingested` is called once it is decoded."""
+        self.env.process(self._decode(record, payload, corrupted, inbox))
 
     def _decode(
-        self, record: KeyframeRecord, payload: object, corrupted: bool, done: Callable[[KeyframeRecord, bool], None]
+        self, record: KeyframeRecord, payload: object, corrupted: bool, inbox: AgentInbox
     ) -> Generator[simpy.Event, Any, None]:
         data = payload if isinstance(payload, bytes) else b""
         if corrupted:
@@ -96,7 +97,7 @@ class BackendHost:
             if kf is not None:
                 host_s += self.cost.insert.seconds({"keypoints": len(kf.descriptors), "pixels": kf.depth_m.size})
         yield from self.processor.run(host_s, BACKEND_PRIORITY)
-        done(record, kf is not None)
+        inbox.ingested(record, kf is not None)
         if kf is not None and inserted:
             self.queue.put(kf)
 

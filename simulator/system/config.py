@@ -2,7 +2,7 @@
 
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Literal, Protocol
+from typing import Annotated, Protocol
 
 from pydantic import Field
 
@@ -22,12 +22,31 @@ from simulator.slam.frontend_config import FrontendConfig
 from simulator.world.config import WorldConfig
 
 
+class SourceKind(StrEnum):
+    """Where an agent's keyframes come from."""
+
+    SYNTHETIC = "synthetic"  # link-only: keyframes of a given rate and size feed the protocol
+    WORLD = "world"  # frames rendered from the scenario's world, through the real frontend
+    TUM = "tum"  # real TUM RGB-D sequences, one per agent
+
+
+class Arrival(StrEnum):
+    PERIODIC = "periodic"
+    POISSON = "poisson"
+
+
+class SizeDistribution(StrEnum):
+    CONSTANT = "constant"
+    NORMAL = "normal"
+    LOGNORMAL = "lognormal"  # with the given mean and standard deviation
+
+
 class SyntheticSourceConfig(StrictModel):
     """Keyframe arrivals for link-only runs (paper baseline: about 1.9 Hz and 0.50 MB)."""
 
-    arrival: Literal["periodic", "poisson"] = "periodic"
+    arrival: Arrival = Arrival.PERIODIC
     rate_hz: Annotated[float, in_range(1e-6, MAX_RATE_HZ, unit="Hz")] = 1.9
-    size_distribution: Literal["constant", "normal", "lognormal"] = "constant"
+    size_distribution: SizeDistribution = SizeDistribution.CONSTANT
     # 1 byte to 10 GB: sizes are int64 bytes, and a lognormal tail must stay inside them
     mean_size_mb: Annotated[float, in_range(1e-6, 1e4, unit="MB")] = 0.50
     std_size_mb: Annotated[float, in_range(0, 1e4, unit="MB")] = 0.0
@@ -83,12 +102,16 @@ class OutputConfig(StrictModel):
 
 
 class SystemSpec(Protocol):
-    """What the system layer reads of a scenario (the experiment layer's `Scenario` satisfies it)."""
+    """What the system layer reads of a scenario (the experiment layer's `Scenario` satisfies it):
+    the one argument of both runners (link_only.run_link_only, slam_run.run_slam_system)."""
 
     name: str
     seed: int
     duration_s: float
     drain_s: float
+    agents: int
+    source: SourceKind
+    synthetic: SyntheticSourceConfig
     mode: Mode
     timing: Timing
     calibration: Path | None
@@ -102,8 +125,3 @@ class SystemSpec(Protocol):
     backend: BackendConfig
     world: WorldConfig | None
     tum: TumSourceConfig | None
-
-    @property
-    def source(self) -> str:
-        """synthetic | world | tum (a str enum in the scenario)."""
-        ...

@@ -7,7 +7,8 @@ from typing import Any
 import numpy as np
 import simpy
 
-from simulator.net.protocol import DropReason, EdgeUploader, Offer
+from simulator.net.records import DropReason, Offer
+from simulator.net.uploader import EdgeUploader
 from simulator.system.compute import BACKEND_PRIORITY, TRACKING_PRIORITY, Processor
 from simulator.system.config import Timing
 from simulator.system.cost_model import CostModel

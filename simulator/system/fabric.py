@@ -1,8 +1,9 @@
-"""Wiring of the network: per-agent (or per-cell shared) uplinks, per-agent downlinks, the edge
-uploaders and the cloud receiver, plus the recorders of Q_t, M_edge and link state."""
+"""Wiring of the network: per-agent (or per-cell shared) uplinks, per-agent downlinks, each agent's
+edge uploader and its cloud inbox, the recorder of link state, the end-of-run drain, and the
+snapshot of it all as plain data (outcome.py)."""
 
-from collections.abc import Generator
-from dataclasses import dataclass, field
+import copy
+from collections.abc import Generator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -10,17 +11,9 @@ import simpy
 
 from simulator.net.config import NetworkConfig, ProtocolConfig
 from simulator.net.link import Link
-from simulator.net.protocol import CloudReceiver, EdgeUploader, Ingest, KeyframeRecord
-
-
-@dataclass
-class LinkTrace:
-    t_s: list[float] = field(default_factory=list)
-    link: list[str] = field(default_factory=list)
-    backlog_bytes: list[float] = field(default_factory=list)
-    backlog_packets: list[int] = field(default_factory=list)
-    off: list[bool] = field(default_factory=list)
-    served_bytes: list[float] = field(default_factory=list)
+from simulator.net.receiver import AgentInbox, CloudIngest
+from simulator.net.uploader import EdgeUploader, uploader_class
+from simulator.system.outcome import AgentOutcome, LinkOutcome, LinkTrace
 
 
 class EdgeMemory:
@@ -45,13 +38,14 @@ class NetworkFabric:
         run_seed: int,
         horizon_s: float,
         memories: dict[int, EdgeMemory],
-        ingest: Ingest | None = None,
+        ingest: Mapping[int, CloudIngest] | None = None,
         ack_delay_s: float = 0.0,
         base_dir: Path | None = None,
         run_reaches_s: float = 0.0,
     ) -> None:
-        """`run_reaches_s`: a time the run is sure to reach (link-only: the sources' stop), before
-        which an instant cloud's reaction to a copy may be computed when it is sent."""
+        """`ingest`: each agent's cloud (None: an instant, link-only cloud). `run_reaches_s`: a time the
+        run is sure to reach (link-only: the sources' stop), before which an instant cloud's reaction
+        to a copy may be computed when it is sent."""
         self.env = env
         self.memories = memories
         self.link_trace = LinkTrace()
@@ -67,19 +61,29 @@ class NetworkFabric:
             agent: Link(network.downlink, run_seed, f"downlink/{agent}", horizon_s, base_dir)
             for agent in range(n_agents)
         }
-        self.uploaders: dict[int, EdgeUploader] = {}
-        self.receiver = CloudReceiver(env, protocol, self.downlinks, self.uploaders, ingest, ack_delay_s)
-        for agent in range(n_agents):
-            self.uploaders[agent] = EdgeUploader(
+        self.inboxes = {
+            agent: AgentInbox(
+                env,
+                agent,
+                self.downlinks[agent],
+                protocol.ack_size_bytes,
+                ack_delay_s,
+                ingest[agent] if ingest is not None else None,
+            )
+            for agent in range(n_agents)
+        }
+        self.uploaders: dict[int, EdgeUploader] = {
+            agent: uploader_class(protocol.policy)(
                 env,
                 agent,
                 protocol,
                 uplink_of[agent],
-                self.receiver.inboxes[agent].deliver,
+                self.inboxes[agent],
                 memories[agent].total(0),
-                instant_cloud=ingest is None,
-                run_reaches_s=run_reaches_s,
+                run_reaches_s,
             )
+            for agent in range(n_agents)
+        }
 
     def update_memory(self, agent: int) -> None:
         """Call when the window or backend bytes change, so M_edge's trace stays exact."""
@@ -96,19 +100,96 @@ class NetworkFabric:
                 trace.backlog_bytes.append(link.backlog_bytes(now))
                 trace.backlog_packets.append(link.backlog_packets(now))
                 trace.off.append(link.is_off(now))
-                trace.served_bytes.append(link.stats.bytes_served)
+                trace.served_bytes.append(link.bytes_served_by(now))
             yield self.env.timeout(interval_s)
 
     def all_queues_empty(self) -> bool:
-        return all(not u.queue for u in self.uploaders.values())
-
-    def records(self) -> list[KeyframeRecord]:
-        return [r for u in self.uploaders.values() for r in u.records]
+        """Every Q_t is empty now (O(agents): for a few agents; a fleet uses `drained`)."""
+        for uploader in self.uploaders.values():
+            uploader.sync()
+            if uploader.queue:
+                return False
+        return True
 
     def drained(self, not_before_s: float, deadline_s: float) -> Generator[simpy.Event, Any, None]:
-        """A process that ends when every Q_t is empty after `not_before_s`, or at the deadline."""
+        """A process that ends once every Q_t is empty at or after the time `not_before_s`, or at the
+        time `deadline_s`. It costs O(1) per event: it wakes only when a queue it waits for shrinks."""
         env = self.env
-        yield env.timeout(not_before_s)
-        while not self.all_queues_empty() and env.now < deadline_s:
-            waits = [u.space_freed() for u in self.uploaders.values() if u.queue]
-            yield env.any_of([*waits, env.timeout(deadline_s - env.now)])
+        if env.now < not_before_s:
+            yield env.timeout(not_before_s - env.now)
+        while env.now < deadline_s:
+            watch = _DrainWatch(env, self.uploaders.values())  # O(agents), once per wave of refills
+            if watch.all_empty.triggered:
+                return
+            yield env.any_of([watch.all_empty, env.timeout(deadline_s - env.now)])
+            watch.active = False
+
+    def agent_outcomes(self, duplicates_inserted: Mapping[int, int] | None = None) -> dict[int, AgentOutcome]:
+        """Every agent's records, trace and counters now (uploaders synced first). `duplicates_inserted`:
+        per agent, from the cloud's own keyframe database (default: the link-only inbox's)."""
+        outcomes = {}
+        for agent, uploader in self.uploaders.items():
+            uploader.sync()
+            inbox = self.inboxes[agent]
+            outcomes[agent] = AgentOutcome(
+                agent=agent,
+                records=uploader.records,
+                queue_trace=uploader.trace,
+                uploader=copy.copy(uploader.stats),
+                inbox=copy.copy(inbox.stats),
+                duplicates_inserted=(
+                    duplicates_inserted[agent] if duplicates_inserted is not None else inbox.duplicates_stored()
+                ),
+                rto_s=uploader.rto_s,
+            )
+        return outcomes
+
+    def link_outcomes(self, end_s: float) -> tuple[dict[str, LinkOutcome], dict[str, LinkOutcome]]:
+        """(uplinks by name, downlinks by name) at `end_s`."""
+        return (
+            {name: _link_outcome(link, end_s) for name, link in self.uplinks.items()},
+            {link.name: _link_outcome(link, end_s) for link in self.downlinks.values()},
+        )
+
+
+def _link_outcome(link: Link, end_s: float) -> LinkOutcome:
+    capacity = link.capacity_bytes(0.0, end_s)
+    return LinkOutcome(
+        name=link.name,
+        stats=copy.copy(link.stats),
+        bytes_served=link.bytes_served_by(end_s),
+        capacity_bytes=capacity if capacity != float("inf") else None,
+    )
+
+
+class _DrainWatch:
+    """Succeeds `all_empty` once every watched uploader's Q_t has been seen empty. Each non-empty one is
+    woken by its own `space_freed` only: O(1) per event, whatever the number of agents. A queue seen
+    empty may fill again (a producer's held keyframe, policy block): `drained` then checks every
+    queue once more before it ends."""
+
+    def __init__(self, env: simpy.Environment, uploaders: Any) -> None:
+        self.all_empty = env.event()
+        self.active = True
+        self._busy = 0
+        for uploader in uploaders:
+            uploader.sync()
+            if uploader.queue:
+                self._busy += 1
+                self._watch(uploader)
+        if not self._busy:
+            self.all_empty.succeed()
+
+    def _watch(self, uploader: EdgeUploader) -> None:
+        uploader.space_freed().callbacks.append(lambda _event: self._space_freed(uploader))
+
+    def _space_freed(self, uploader: EdgeUploader) -> None:
+        if not self.active:
+            return
+        uploader.sync()
+        if uploader.queue:
+            self._watch(uploader)
+            return
+        self._busy -= 1
+        if not self._busy:
+            self.all_empty.succeed()

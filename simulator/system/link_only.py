@@ -4,15 +4,14 @@ import gc
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
 from pathlib import Path
 
 import simpy
 
-from simulator.net.config import NetworkConfig, ProtocolConfig
 from simulator.rng import component_rng
-from simulator.system.config import CloudConfig, MemoryConfig, OutputConfig, SyntheticSourceConfig
+from simulator.system.config import SystemSpec
 from simulator.system.fabric import EdgeMemory, NetworkFabric
+from simulator.system.outcome import SimOutcome
 from simulator.system.synthetic_source import BYTES_PER_MB, SyntheticSource
 
 
@@ -36,63 +35,45 @@ def cyclic_gc_paused() -> Iterator[None]:
             gc.enable()
 
 
-@dataclass
-class SimOutcome:
-    """What a run produced, before it becomes metrics and files."""
-
-    fabric: NetworkFabric
-    end_s: float
-    sources_stop_s: float
-    wall_time_s: float
-    n_agents: int
-    status: str = "completed"
-    failure_cause: str | None = None
-    agent_metrics: dict[int, dict[str, object]] | None = None  # extra per-agent metrics (system mode)
-    extra_metrics: dict[str, object] | None = None
-
-
-def run_link_only(
-    *,
-    seed: int,
-    n_agents: int,
-    duration_s: float,
-    drain_s: float,
-    source: SyntheticSourceConfig,
-    network: NetworkConfig,
-    protocol: ProtocolConfig,
-    memory: MemoryConfig,
-    cloud: CloudConfig,
-    output: OutputConfig,
-    base_dir: Path | None = None,
-) -> SimOutcome:
+def run_link_only(spec: SystemSpec, base_dir: Path | None = None, work_dir: Path | None = None) -> SimOutcome:
+    """Synthetic keyframes (`spec.synthetic`) from `spec.agents` agents through the real links and
+    protocol to an instant cloud. `base_dir`: where relative trace paths start. `work_dir` is not used
+    (a link-only run leaves no files of its own); it is there so both runners take the same arguments."""
+    del work_dir
     started = time.perf_counter()
     env = simpy.Environment()
-    horizon = duration_s + drain_s
+    duration_s = spec.duration_s
+    horizon = duration_s + spec.drain_s
+    memory = spec.memory
     window_bytes = int(memory.window_keyframes * memory.window_keyframe_kb * 1000)
-    memories = {a: EdgeMemory(int(memory.base_mb * BYTES_PER_MB), window_bytes) for a in range(n_agents)}
+    memories = {a: EdgeMemory(int(memory.base_mb * BYTES_PER_MB), window_bytes) for a in range(spec.agents)}
     fabric = NetworkFabric(
         env,
-        n_agents,
-        network,
-        protocol,
-        seed,
+        spec.agents,
+        spec.link,
+        spec.protocol,
+        spec.seed,
         horizon,
         memories,
-        ack_delay_s=cloud.ack_delay_ms / 1000.0,
+        ack_delay_s=spec.cloud.ack_delay_ms / 1000.0,
         base_dir=base_dir,
         run_reaches_s=duration_s,  # the run ends once drained, never before the sources stop
     )
     for agent, uploader in fabric.uploaders.items():
-        rng = component_rng(seed, "source", agent)
-        SyntheticSource(env, source, uploader, rng, duration_s)
-    env.process(fabric.sample_links(output.timeseries_interval_s))
+        rng = component_rng(spec.seed, "source", agent)
+        SyntheticSource(env, spec.synthetic, uploader, rng, duration_s)
+    env.process(fabric.sample_links(spec.output.timeseries_interval_s))
     done = env.process(fabric.drained(duration_s, horizon))
     with cyclic_gc_paused():
         env.run(until=done)
+        agents = fabric.agent_outcomes()
+    uplinks, downlinks = fabric.link_outcomes(env.now)
     return SimOutcome(
-        fabric=fabric,
+        agents=agents,
+        uplinks=uplinks,
+        downlinks=downlinks,
+        link_trace=fabric.link_trace,
         end_s=env.now,
         sources_stop_s=duration_s,
         wall_time_s=time.perf_counter() - started,
-        n_agents=n_agents,
     )

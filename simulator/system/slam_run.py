@@ -3,7 +3,7 @@ real frames; or everything on the edge device (local single-device mode)."""
 
 import logging
 import time
-from collections.abc import Callable, Generator
+from collections.abc import Generator
 from pathlib import Path
 from typing import Any
 
@@ -11,18 +11,17 @@ import cv2
 import simpy
 
 from simulator.errors import ConfigError
-from simulator.net.config import NetworkConfig
-from simulator.net.protocol import Ingest, KeyframeRecord
+from simulator.net.config import LinkConfig, NetworkConfig
 from simulator.rng import component_rng
 from simulator.slam.backend import CloudBackend, ProcessReport
 from simulator.slam.vocabulary import Vocabulary, configured_vocabulary, train_from_images
 from simulator.system.cloud_server import BackendHost
 from simulator.system.compute import Processor
-from simulator.system.config import Mode, SystemSpec
+from simulator.system.config import Mode, SourceKind, SystemSpec
 from simulator.system.cost_model import load_cost_model
 from simulator.system.edge_agent import EdgeAgent
 from simulator.system.fabric import EdgeMemory, NetworkFabric
-from simulator.system.link_only import SimOutcome
+from simulator.system.outcome import RunStatus, SimOutcome
 from simulator.system.replay_cache import FrontendReplay, frontend_replays
 from simulator.system.slam_outputs import write_outputs
 from simulator.system.synthetic_source import BYTES_PER_MB
@@ -35,7 +34,7 @@ VOCABULARY_FRAME_STRIDE = 10  # train the default vocabulary on every 10th frame
 
 
 def sequence_dirs(scenario: SystemSpec, base_dir: Path | None) -> list[Path]:
-    if scenario.tum is not None and scenario.source == "tum":
+    if scenario.tum is not None and scenario.source is SourceKind.TUM:
         return [Path(p) for p in scenario.tum.sequences]
     if scenario.world is None:
         raise ConfigError(f"{scenario.name}: source {scenario.source} needs a world or tum section")
@@ -88,8 +87,8 @@ class SlamRun:
                 )
                 for a in range(n)
             }
-            network = NetworkConfig()  # one device: no link between tracking and backend
-            ingest: Ingest = self._local_ingest
+            # one device: no link between tracking and backend, in either direction
+            network = NetworkConfig(uplink=LinkConfig(), downlink=LinkConfig())
         else:
             cloud_cpu = Processor(env, s.cloud.cores, s.cloud.speed, "cloud")
             shared = BackendHost(
@@ -97,9 +96,8 @@ class SlamRun:
             )
             self.hosts = {a: shared for a in range(n)}
             network = s.link
-            ingest = shared.ingest
         horizon = s.duration_s + s.drain_s
-        self.fabric = NetworkFabric(env, n, network, s.protocol, s.seed, horizon, self.memories, ingest=ingest)
+        self.fabric = NetworkFabric(env, n, network, s.protocol, s.seed, horizon, self.memories, ingest=self.hosts)
         self.agents = [
             EdgeAgent(
                 env,
@@ -117,11 +115,6 @@ class SlamRun:
         ]
         env.process(self.fabric.sample_links(s.output.timeseries_interval_s))
 
-    def _local_ingest(
-        self, record: KeyframeRecord, payload: object, corrupted: bool, done: Callable[[KeyframeRecord, bool], None]
-    ) -> None:
-        self.hosts[record.agent].ingest(record, payload, corrupted, done)  # the agent's own device
-
     def _memory_changed(self, agent: int) -> None:
         self.fabric.update_memory(agent)
         self._check_budget(agent)
@@ -134,7 +127,9 @@ class SlamRun:
     def _check_budget(self, agent: int) -> None:
         if self.budget_bytes is None or self.crash.triggered:
             return
-        if self.fabric.uploaders[agent].m_edge_bytes > self.budget_bytes:
+        uploader = self.fabric.uploaders[agent]
+        uploader.sync()
+        if uploader.m_edge_bytes > self.budget_bytes:
             self.failure_cause = "out of memory"
             self.crashed_agent = agent
             self.crash.succeed()
@@ -154,25 +149,39 @@ class SlamRun:
         return env.now
 
 
-def run_slam_system(scenario: SystemSpec, base_dir: Path | None = None, work_dir: Path | None = None) -> SimOutcome:
+def duplicate_rows(backend: CloudBackend, agent: int) -> int:
+    """Rows of the backend's keyframe database repeating one of `agent`'s seqs (0 unless the
+    insert-once rule broke): the cloud counts duplicates against its own database."""
+    seqs = [r.seq for r in backend.keyframes.agent_records(agent)]
+    return len(seqs) - len(set(seqs))
+
+
+def run_slam_system(spec: SystemSpec, base_dir: Path | None = None, work_dir: Path | None = None) -> SimOutcome:
+    """Edge agents on rendered (`spec.world`) or real (`spec.tum`) frames and the SLAM backend, over the
+    links (or on one device, `mode: local`). `base_dir`: where the scenes start; trajectories and maps
+    go into `work_dir` if given."""
     started = time.perf_counter()
-    dirs = sequence_dirs(scenario, base_dir)
-    replays = frontend_replays(dirs, scenario.frontend)
-    vocabulary = run_vocabulary(scenario, dirs)
-    run = SlamRun(scenario, replays, vocabulary)
+    dirs = sequence_dirs(spec, base_dir)
+    replays = frontend_replays(dirs, spec.frontend)
+    vocabulary = run_vocabulary(spec, dirs)
+    run = SlamRun(spec, replays, vocabulary)
     end_s = run.run()
     agent_metrics, extra = write_outputs(run, dirs, work_dir, end_s)
-    status = "crashed" if run.failure_cause else "completed"
     if run.failure_cause:
         extra["crashed_agent"] = run.crashed_agent
+    agents = run.fabric.agent_outcomes({a: duplicate_rows(run.hosts[a].backend, a) for a in run.fabric.uploaders})
+    for agent, metrics in agent_metrics.items():
+        agents[agent].slam = metrics
+    uplinks, downlinks = run.fabric.link_outcomes(end_s)
     return SimOutcome(
-        fabric=run.fabric,
+        agents=agents,
+        uplinks=uplinks,
+        downlinks=downlinks,
+        link_trace=run.fabric.link_trace,
         end_s=end_s,
-        sources_stop_s=scenario.duration_s,
+        sources_stop_s=spec.duration_s,
         wall_time_s=time.perf_counter() - started,
-        n_agents=len(replays),
-        status=status,
+        status=RunStatus.CRASHED if run.failure_cause else RunStatus.COMPLETED,
         failure_cause=run.failure_cause,
-        agent_metrics=agent_metrics,
-        extra_metrics=extra,
+        slam=extra,
     )

@@ -9,9 +9,10 @@ from collections.abc import Callable
 import numpy as np
 import simpy
 
-from simulator.net.protocol import BLOCKED, EdgeUploader
+from simulator.net.records import BLOCKED
+from simulator.net.uploader import EdgeUploader
 from simulator.net.wakeup import Wakeup
-from simulator.system.config import SyntheticSourceConfig
+from simulator.system.config import Arrival, SizeDistribution, SyntheticSourceConfig
 
 BYTES_PER_MB = 1_000_000  # MB is 10^6 bytes, Mbps 10^6 bit/s, everywhere in slamsim
 
@@ -19,10 +20,10 @@ BYTES_PER_MB = 1_000_000  # MB is 10^6 bytes, Mbps 10^6 bit/s, everywhere in sla
 def size_sampler(config: SyntheticSourceConfig, rng: np.random.Generator) -> Callable[[], int]:
     mean = config.mean_size_mb * BYTES_PER_MB
     std = config.std_size_mb * BYTES_PER_MB
-    if config.size_distribution == "constant" or std == 0:
+    if config.size_distribution is SizeDistribution.CONSTANT or std == 0:
         size = int(mean)
         return lambda: size
-    if config.size_distribution == "normal":
+    if config.size_distribution is SizeDistribution.NORMAL:
         return lambda: max(1, int(rng.normal(mean, std)))
     sigma2 = float(np.log1p((std / mean) ** 2))  # lognormal with the given mean and std
     mu = float(np.log(mean)) - sigma2 / 2
@@ -46,7 +47,7 @@ class SyntheticSource:
         self.uploader = uploader
         self.stop_s = stop_s
         self.period_s = 1.0 / config.rate_hz
-        self.poisson = config.arrival == "poisson"
+        self.poisson = config.arrival is Arrival.POISSON
         self.rng = rng
         self.next_size = size_sampler(config, rng)
         self.seq = 0

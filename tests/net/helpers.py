@@ -2,7 +2,7 @@
 
 from simulator.experiment.runner import simulate as simulate_scenario
 from simulator.experiment.scenario import Scenario, scenario_from_dict
-from simulator.system.link_only import SimOutcome
+from simulator.system.outcome import SimOutcome
 
 
 def scenario(**raw) -> Scenario:

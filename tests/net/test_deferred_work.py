@@ -12,9 +12,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import simulator.net.protocol as protocol
+import simulator.net.deferred as deferred
+import simulator.net.uploader as uploader
 from simulator.net.link import Link
-from simulator.net.protocol import EdgeUploader
+from simulator.net.uploader import EdgeUploader
+from simulator.net.wakeup import Wakeup
 from tests.net.helpers import scenario, simulate
 from tests.net.test_invariants import scenarios
 
@@ -32,7 +34,7 @@ RECORD_FIELDS = (
 )
 
 
-class CountedWakeup(protocol.Wakeup):
+class CountedWakeup(Wakeup):
     made = 0
 
     def __init__(self, *args):
@@ -43,9 +45,11 @@ class CountedWakeup(protocol.Wakeup):
 def protocol_events(s, monkeypatch, defer):
     """How many events the protocol scheduled (arrivals, ACKs, timers)."""
     CountedWakeup.made = 0
-    monkeypatch.setattr(protocol, "Wakeup", CountedWakeup)
+    for module in (uploader, deferred):
+        monkeypatch.setattr(module, "Wakeup", CountedWakeup)
     outcome(s, monkeypatch, defer)
-    monkeypatch.setattr(protocol, "Wakeup", CountedWakeup.__mro__[1])
+    for module in (uploader, deferred):
+        monkeypatch.setattr(module, "Wakeup", Wakeup)
     return CountedWakeup.made
 
 
@@ -61,16 +65,14 @@ def outcome(s, monkeypatch=None, defer=True):
         monkeypatch.setattr(EdgeUploader, "offer", offer)
         monkeypatch.setattr(EdgeUploader, "expect_call_at", expect_call_at)
         monkeypatch.setattr(Link, "delivers_in_order", in_order)
-    fabric = out.fabric
     return {
         "end_s": out.end_s,
-        "records": [tuple(getattr(r, f) for f in RECORD_FIELDS) for r in fabric.records()],
-        "traces": {a: list(u.trace) for a, u in fabric.uploaders.items()},
-        "uploader_stats": {a: dataclasses.asdict(u.stats) for a, u in fabric.uploaders.items()},
-        "receiver_stats": {a: dataclasses.asdict(st) for a, st in fabric.receiver.per_agent.items()},
-        "links": {name: dataclasses.asdict(link.stats) for name, link in fabric.uplinks.items()}
-        | {f"down{a}": dataclasses.asdict(link.stats) for a, link in fabric.downlinks.items()},
-        "link_trace": dataclasses.asdict(fabric.link_trace),
+        "records": [tuple(getattr(r, f) for f in RECORD_FIELDS) for r in out.records()],
+        "traces": {a: list(agent.queue_trace) for a, agent in out.agents.items()},
+        "uploader_stats": {a: dataclasses.asdict(agent.uploader) for a, agent in out.agents.items()},
+        "inbox_stats": {a: dataclasses.asdict(agent.inbox) for a, agent in out.agents.items()},
+        "links": {name: dataclasses.asdict(link) for name, link in (out.uplinks | out.downlinks).items()},
+        "link_trace": dataclasses.asdict(out.link_trace),
     }
 
 
@@ -115,7 +117,7 @@ def test_fleet_with_losses_and_a_full_window_matches_event_by_event(monkeypatch,
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_exact_ties_between_agents_on_a_shared_cell_match_event_by_event(monkeypatch, seed):
     """Phase-aligned agents without jitter offer, time out and get ACKs at exactly the same float
-    times. Such ties run in agent order (protocol.agent_rank), not in the order their events were
+    times. Such ties run in agent order (deferred.agent_rank), not in the order their events were
     created, which deferred work changes: without that rule every seed here differs."""
     s = scenario(
         seed=seed,

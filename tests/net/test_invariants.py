@@ -76,36 +76,38 @@ def scenarios(draw):
 def test_every_keyframe_is_accounted_for_and_bounds_hold(s):
     out = simulate(s)
     budget = int(s.protocol.budget_mb * 1e6)
-    inserted_keys = out.fabric.receiver.inserted
-    for agent, up in out.fabric.uploaders.items():
+    for up in out.agents.values():
         for r in up.records:
             assert (r.acked_s is not None) + (r.dropped_s is not None) <= 1
             assert r.status in ("acked", "queued", "dropped")
             if r.status == "acked":
-                assert r.inserted_s is not None and (agent, r.seq) in inserted_keys
-            if r.status == "queued":
-                assert r.seq in up.queue
+                assert r.inserted_s is not None
             if r.status == "dropped":
                 assert r.drop_reason
-        stats = up.stats
+        stats = up.uploader
         statuses = [r.status for r in up.records]
         assert (
             stats.generated
             == len(up.records)
             == statuses.count("acked") + statuses.count("dropped") + statuses.count("queued")
         )
-        assert statuses.count("queued") == len(up.queue)
-        for _, q, queue_bytes, _ in up.trace:
+        assert statuses.count("queued") == up.queue_trace[-1][1]  # Q_t at the end
+        assert stats.acked == statuses.count("acked")
+        # each first insert stamps its own record once: a keyframe inserted twice would break this
+        assert up.inbox.inserted == sum(r.inserted_s is not None for r in up.records)
+        assert up.duplicates_inserted == 0
+        for _, q, queue_bytes, _ in up.queue_trace:
             assert queue_bytes <= budget
             if s.protocol.max_queue_keyframes is not None:
                 assert q <= s.protocol.max_queue_keyframes
         seqs = [r.seq for r in up.records]
         assert len(set(seqs)) == len(seqs)
-    rx = out.fabric.receiver
-    assert rx.stats.inserted == len(inserted_keys)  # no (agent, seq) inserted twice
     metrics = run_metrics(out)
     assert metrics["duplicates_inserted"] == 0
-    assert metrics["keyframes_inserted"] == len(inserted_keys)
+    assert metrics["keyframes_inserted"] == sum(r.inserted_s is not None for r in out.records())
+    for link in metrics["links"].values():  # served bytes are counted at departure
+        if link.get("utilisation") is not None:
+            assert link["utilisation"] <= 1.0 + 1e-12
 
 
 @settings(max_examples=15, deadline=None)

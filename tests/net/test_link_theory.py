@@ -22,7 +22,7 @@ def test_dd1_latency_is_transmission_plus_propagation_exactly():
         protocol={"ack_size_bytes": 64},
     )
     out = simulate(s)
-    records = out.fabric.records()
+    records = out.records()
     assert len(records) == 120  # arrivals at 0, 0.5, ..., 59.5 (sources stop at 60 s)
     tx = 0.5 * MB * 8 / 10e6
     for r in records:
@@ -46,7 +46,7 @@ def test_md1_mean_waiting_time_matches_pollaczek_khinchine():
     service = size_mb * MB * 8 / (bw * 1e6)
     rho = rate_hz * service
     expected_wait = rho * service / (2 * (1 - rho))
-    waits = np.array([r.inserted_s - r.created_s - service for r in out.fabric.records()])
+    waits = np.array([r.inserted_s - r.created_s - service for r in out.records()])
     assert waits.size > 35000
     assert waits.min() >= -1e-9
     assert waits.mean() == pytest.approx(expected_wait, rel=0.05)
@@ -108,7 +108,7 @@ def test_outage_queue_rises_by_rate_times_duration_then_drains_at_spare_capacity
         output={"timeseries_interval_s": 10},
     )
     out = simulate(s)
-    trace = np.array(out.fabric.uploaders[0].trace)
+    trace = np.array(out.agents[0].queue_trace)
     t, q = trace[:, 0], trace[:, 1]
     peak = q[(t >= outage[0]) & (t <= outage[1] + 0.001)].max()
     assert peak == pytest.approx(rate_hz * (outage[1] - outage[0]), abs=2)
@@ -117,4 +117,18 @@ def test_outage_queue_rises_by_rate_times_duration_then_drains_at_spare_capacity
     after = (t > outage[1]) & (q <= 1)
     drained_at = t[after][0]
     assert drained_at - outage[1] == pytest.approx(expected_drain_s, rel=0.1)
-    assert all(r.status == "acked" for r in out.fabric.records())
+    assert all(r.status == "acked" for r in out.records())
+
+
+def test_bytes_served_are_counted_at_departure():
+    """3 MB admitted at once on a 1 MB/s link: 1 MB has left after 1 s, all of it after 3 s; never
+    more than the link could serve (so utilisation cannot exceed 1)."""
+    link = Link(LinkConfig(bandwidth_mbps=8, queue=QueueLimit(bytes=10 * MB)), 1, "up", 100)
+    for _ in range(3):
+        assert link.transmit(0.0, MB)[0] is Fate.DELIVERED
+    assert link.stats.bytes_admitted == 3 * MB
+    assert link.bytes_served_by(1.0) == pytest.approx(MB)
+    assert link.bytes_served_by(2.5) == pytest.approx(2.5 * MB)
+    assert link.bytes_served_by(10.0) == 3 * MB
+    for t in (0.5, 1.0, 2.0, 3.0, 9.0):
+        assert link.bytes_served_by(t) <= link.capacity_bytes(0.0, t) + 1e-6

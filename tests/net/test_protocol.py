@@ -5,7 +5,9 @@ import simpy
 
 from simulator.net.config import LinkConfig, ProtocolConfig
 from simulator.net.link import Fate, Link
-from simulator.net.protocol import CloudReceiver, DropReason, EdgeUploader, Offer
+from simulator.net.receiver import AgentInbox
+from simulator.net.records import DropReason, Offer
+from simulator.net.uploader import uploader_class
 
 
 class ScriptedLink(Link):
@@ -21,13 +23,12 @@ class ScriptedLink(Link):
         return fate, now + self.delay_s
 
 
-def build(up_fates=(), down_fates=(), **protocol):
+def build(up_fates=(), down_fates=(), up_delay_s=0.2, down_delay_s=0.1, **protocol):
     env = simpy.Environment()
     config = ProtocolConfig(**{"ack_timeout_ms": 1000, "backoff_factor": 2.0, "max_timeout_ms": 8000, **protocol})
-    uploaders: dict[int, EdgeUploader] = {}
-    receiver = CloudReceiver(env, config, {0: ScriptedLink(down_fates, 0.1)}, uploaders)
-    uploaders[0] = EdgeUploader(env, 0, config, ScriptedLink(up_fates, 0.2), receiver.deliver)
-    return env, uploaders[0], receiver
+    inbox = AgentInbox(env, 0, ScriptedLink(down_fates, down_delay_s), config.ack_size_bytes)
+    uploader = uploader_class(config.policy)(env, 0, config, ScriptedLink(up_fates, up_delay_s), inbox)
+    return env, uploader, inbox
 
 
 def test_lost_keyframe_is_retransmitted_after_t_ack_then_acked():
@@ -93,9 +94,10 @@ def test_budget_policies():
     assert up.records[3].drop_reason == DropReason.POLICY_DROP_NEWEST
 
     env, up, _ = build(budget_mb=0.003, policy="drop_oldest", window=1)
-    for s in range(4):
+    for s in range(5):
         up.offer(s, 1000, 0.0)
-    assert list(up.queue) == [1, 2, 3] and up.records[0].drop_reason == DropReason.POLICY_DROP_OLDEST
+    assert list(up.queue) == [0, 3, 4]  # seq 0 is in flight (test_drop_oldest_never_drops_a_keyframe_in_flight)
+    assert [r.drop_reason for r in up.records[1:3]] == [DropReason.POLICY_DROP_OLDEST] * 2
 
     env, up, _ = build(budget_mb=0.003, policy="block", window=1)
     assert [up.offer(s, 1000, 0.0) for s in range(4)] == [Offer.ACCEPTED] * 3 + [Offer.BLOCKED]
@@ -129,7 +131,95 @@ def test_adaptive_timeout_follows_the_round_trip_and_avoids_spurious_retransmiss
     fixed = simulate(scenario(**raw))
     raw["protocol"] = {**raw["protocol"], "ack_timeout_mode": "adaptive"}
     adaptive = simulate(scenario(**raw))
-    fixed_rtx = sum(u.stats.retransmissions for u in fixed.fabric.uploaders.values())
-    adaptive_rtx = sum(u.stats.retransmissions for u in adaptive.fabric.uploaders.values())
+    fixed_rtx = sum(a.uploader.retransmissions for a in fixed.agents.values())
+    adaptive_rtx = sum(a.uploader.retransmissions for a in adaptive.agents.values())
     assert fixed_rtx > 50 and adaptive_rtx < fixed_rtx / 5
-    assert all(u.rto_s > 0.5 for u in adaptive.fabric.uploaders.values())
+    assert all(a.rto_s > 0.5 for a in adaptive.agents.values())
+
+
+def test_drop_oldest_never_drops_a_keyframe_in_flight():
+    """Seq 0 is on the wire (window 1): the oldest keyframe not in flight (seq 1) makes room instead,
+    and seq 0 is inserted once and acknowledged, its ACK neither duplicate nor late."""
+    env, up, inbox = build(budget_mb=0.003, policy="drop_oldest", window=1)
+    assert [up.offer(s, 1000, 0.0) for s in range(4)] == [Offer.ACCEPTED] * 4
+    assert list(up.queue) == [0, 2, 3]
+    assert [r.drop_reason for r in up.records] == [None, DropReason.POLICY_DROP_OLDEST, None, None]
+    env.run(until=10)
+    assert [r.status for r in up.records] == ["acked", "dropped", "acked", "acked"]
+    assert up.records[1].inserted_s is None and up.records[1].attempt_times == []
+    assert inbox.stats.inserted == 3 and inbox.stats.duplicates == 0
+    assert up.stats.duplicate_acks == 0 and up.stats.late_acks == 0
+
+
+def test_drop_oldest_drops_the_new_keyframe_when_every_held_one_is_in_flight():
+    env, up, inbox = build(budget_mb=0.003, policy="drop_oldest", window=3)
+    assert [up.offer(s, 1000, 0.0) for s in range(4)] == [Offer.ACCEPTED] * 3 + [Offer.DROPPED]
+    assert up.records[3].drop_reason == DropReason.POLICY_ALL_IN_FLIGHT
+    env.run(until=10)
+    assert [r.status for r in up.records] == ["acked", "acked", "acked", "dropped"]
+    assert up.stats.duplicate_acks == 0 and up.stats.late_acks == 0 and inbox.stats.inserted == 3
+
+
+def test_an_ack_for_a_keyframe_already_acked_is_a_duplicate_ack():
+    """The first ACK comes after the deadline (0.2 + 0.9 > 1.0): the resend is re-ACKed by the cloud,
+    and that second ACK finds the keyframe released."""
+    env, up, inbox = build(down_delay_s=0.9)
+    up.offer(0, 1000, 0.0)
+    env.run(until=10)
+    assert up.records[0].attempt_times == [0.0, 1.0] and up.records[0].acked_s == pytest.approx(1.1)
+    assert inbox.stats.inserted == 1 and inbox.stats.duplicates == 1
+    assert up.stats.duplicate_acks == 1 and up.stats.late_acks == 0
+
+
+def test_an_ack_for_a_keyframe_the_edge_gave_up_is_a_late_ack():
+    """Copies take 3.5 s; after 2 attempts (deadlines 1 s, then 2 s) the edge drops the keyframe at
+    3 s. The cloud still inserts the first copy at 3.5 s: dropped at the edge, inserted at the cloud,
+    and both ACKs are late, not duplicate."""
+    env, up, inbox = build(up_delay_s=3.5, max_retries=1)
+    up.offer(0, 1000, 0.0)
+    env.run(until=20)
+    record = up.records[0]
+    assert record.status == "dropped" and record.drop_reason == DropReason.RETRIES_EXHAUSTED
+    assert record.dropped_s == 3.0 and record.inserted_s == 3.5
+    assert inbox.stats.inserted == 1 and inbox.stats.duplicates == 1
+    assert up.stats.late_acks == 2 and up.stats.duplicate_acks == 0
+
+
+class ForgetfulSet(set):
+    """A broken once-only rule: the cloud never recognises a seq it inserted."""
+
+    def __contains__(self, item):
+        return False
+
+
+def test_a_seq_stored_twice_shows_in_the_clouds_own_count():
+    """duplicates_inserted is counted against the cloud's database, not set once per record: break the
+    once-only rule and the resend of a keyframe whose ACK was lost is stored a second time."""
+    env, up, inbox = build(down_fates=[Fate.LOST])
+    up.offer(0, 1000, 0.0)
+    env.run(until=10)
+    assert inbox.stored_seqs == [0] and inbox.duplicates_stored() == 0
+
+    env, up, inbox = build(down_fates=[Fate.LOST])
+    inbox.inserted = ForgetfulSet()
+    up.offer(0, 1000, 0.0)
+    env.run(until=10)
+    assert inbox.stored_seqs == [0, 0] and inbox.duplicates_stored() == 1
+
+
+def test_duplicates_inserted_metric_can_fail(monkeypatch):
+    import simulator.system.fabric as fabric
+    from simulator.experiment.metrics import run_metrics
+    from tests.net.helpers import scenario, simulate
+
+    class ForgetfulInbox(AgentInbox):
+        def __init__(self, *args):
+            super().__init__(*args)
+            self.inserted = ForgetfulSet()
+
+    lossy_acks = scenario(link={"downlink": {"delay_ms": 5, "loss": {"model": "bernoulli", "rate": 0.3}}})
+    honest = run_metrics(simulate(lossy_acks))
+    assert honest["duplicates_received"] > 5 and honest["duplicates_inserted"] == 0
+    monkeypatch.setattr(fabric, "AgentInbox", ForgetfulInbox)
+    broken = run_metrics(simulate(lossy_acks))
+    assert broken["duplicates_inserted"] == honest["duplicates_received"] > 5
