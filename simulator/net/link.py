@@ -2,12 +2,19 @@
 
 Order of effects, as on a real bottleneck: drop-tail admission to the queue, FIFO serialization
 over the link's service curve (bandwidth, trace, outages), then propagation delay with jitter,
-loss and corruption. With a rate limit, order is kept (netem: send_time = max(now + delay,
-last_send_time) + tx_time); without one, jitter larger than the spacing reorders messages.
+loss and corruption. Without a rate limit, jitter larger than the spacing reorders messages.
+With one, netem's rule holds (Linux >= 4.15, `sch_netem.c` since "netem: fix delay calculation in
+rate extension"): send_time = max(now + delay, last_send_time) + tx_time, so order is kept and
+consecutive arrivals are at least one transmission time apart. In service-curve terms: a message
+meets the bottleneck after its jitter offset (its delay minus the base delay), never before the
+message sent before it, is served FIFO over the curve, and then takes the base delay; for a
+constant rate this is exactly netem's formula, and without jitter it is Mahimahi's order
+(`mm-delay` outside `mm-link`: the link, then the delay).
 The queue limit applies to what waits for the bottleneck (Mahimahi's droptail queue), not to what
 is already propagating. With `loss_unit: message` a message enters the queue whole or not at all
-(the paper's relay node forwards messages); with `loss_unit: packet` the fragments that fit are
-admitted and use capacity although the message is lost, as with IP fragments on a real drop-tail.
+(the paper's relay node forwards messages); with `loss_unit: packet` its packets are offered one by
+one, as to Linux `bfifo`/`pfifo` or Mahimahi's droptail: each that fits is admitted (after the full
+packets that fit, a short last fragment still is) and uses capacity although the message is lost.
 """
 
 import math
@@ -46,7 +53,7 @@ DELIVERED, LOST, QUEUE_FULL, CORRUPTED = Fate.DELIVERED, Fate.LOST, Fate.QUEUE_F
 class LinkStats:
     messages_sent: int = 0
     bytes_offered: int = 0
-    bytes_admitted: float = 0.0  # bytes let into the bottleneck queue (served by now: Link.bytes_served_by)
+    bytes_admitted: float = 0.0  # into the bottleneck queue, later-lost ones too (served: Link.bytes_served_by)
     delivered: int = 0
     lost: int = 0
     queue_full: int = 0
@@ -94,8 +101,8 @@ class Link:
         self._empty_queue_admits = self.limit_packets if self.limit_packets is not None else 0
         self._queue: deque[tuple[float, float, int]] = deque()  # (curve start, curve end, packets)
         self._queued_packets = 0
-        self._served_to = 0.0  # curve value at the end of the last admitted message
-        self._last_arrival = 0.0
+        self._served_to = -math.inf  # curve value at the end of the last admitted message (none yet)
+        self._joined_s = -math.inf  # when the last message met the bottleneck (never decreases)
         self._held_until, self._held_packets, self._held_bytes = -1.0, 0, 0  # unlimited rate, in an outage
 
     def _service_curve(self, config: LinkConfig, base_dir: Path | None) -> ServiceCurve | None:
@@ -124,22 +131,41 @@ class Link:
         head_left = math.ceil(packets * (end - served_now) / (end - start))
         return self._queued_packets - packets + head_left
 
-    def backlog_bytes(self, now: float) -> float:
+    def _unserved(self, now: float) -> tuple[float, int]:
+        """(bytes, packets) admitted but not served by `now`, without changing the queue state for
+        later messages (which meet the bottleneck no earlier than the last one did)."""
         if self.curve is None:
-            return float(self._held_bytes) if now < self._held_until else 0.0
-        return max(0.0, self._served_to - self.curve.bytes_by(now))
+            return (float(self._held_bytes), self._held_packets) if now < self._held_until else (0.0, 0)
+        if not self._queue:
+            return 0.0, 0
+        served_now = self.curve.bytes_by(now)
+        self._drain(self.curve.bytes_by(min(now, self._joined_s)))  # only what every later check drops too
+        unserved_bytes, packets = 0.0, 0
+        for start, end, n in self._queue:
+            if end <= served_now:
+                continue
+            done = served_now - start
+            if done <= 0:
+                unserved_bytes += end - start
+                packets += n
+            else:
+                unserved_bytes += end - served_now
+                packets += math.ceil(n * (end - served_now) / (end - start))
+        return unserved_bytes, packets
 
-    def bytes_served_by(self, now: float) -> float:
-        """Bytes that have left the bottleneck by `now` (later-lost messages included): those admitted,
-        less what still waits. Never more than `capacity_bytes(0, now)`. 0 without a rate limit."""
-        if self.curve is None:
-            return 0.0
-        return self.stats.bytes_admitted - self.backlog_bytes(now)
+    def backlog_bytes(self, now: float) -> float:
+        return self._unserved(now)[0]
 
     def backlog_packets(self, now: float) -> int:
+        return self._unserved(now)[1]
+
+    def bytes_served_by(self, now: float) -> float:
+        """Bytes the bottleneck has served by `now` (counted when served, not when queued: flat
+        during an outage; never more than `capacity_bytes(0, now)`). Includes messages lost after
+        the bottleneck and admitted fragments; 0 on a link without a rate limit (no bottleneck)."""
         if self.curve is None:
-            return self._held_packets if now < self._held_until else 0
-        return self._drain(self.curve.bytes_by(now))
+            return 0.0  # no bottleneck (no rate limit): nothing is counted
+        return self.stats.bytes_admitted - self._unserved(now)[0]
 
     @property
     def delivers_in_order(self) -> bool:
@@ -178,7 +204,16 @@ class Link:
         mtu = self.mtu
         n_packets = (size_bytes + mtu - 1) // mtu or 1
         rate = self._constant_rate
-        served_now = now * rate
+        sample = self._sample_delay
+        delay_after = self._fixed_delay_s
+        if sample is None:
+            joined = now
+        else:  # netem: the jitter offset before the bottleneck, in the order sent
+            joined = now + sample() - delay_after
+            if joined < self._joined_s:
+                joined = self._joined_s
+        self._joined_s = joined
+        served_now = joined * rate
         start = self._served_to
         if start <= served_now:  # idle: every message admitted before has been served
             start = served_now
@@ -187,16 +222,10 @@ class Link:
                 self._queued_packets = 0
         if (self._queued_packets or n_packets > self._empty_queue_admits) and self._admit(
             served_now, start, n_packets, size_bytes
-        ) < n_packets:  # (an empty queue that takes the whole message needs no check)
+        )[0] < n_packets:  # (an empty queue that takes the whole message needs no check)
             stats.queue_full += 1
             return QUEUE_FULL, now
-        sample = self._sample_delay
-        arrival = self._enqueue(start, size_bytes, n_packets) / rate + (
-            sample() if sample is not None else self._fixed_delay_s
-        )
-        if arrival < self._last_arrival:  # a rate limit keeps order
-            arrival = self._last_arrival
-        self._last_arrival = arrival
+        arrival = self._enqueue(start, size_bytes, n_packets) / rate + delay_after
         lost = self._lost_message
         if lost is not None and lost():
             stats.lost += 1
@@ -211,14 +240,24 @@ class Link:
         mtu = self.mtu
         n_packets = (size_bytes + mtu - 1) // mtu or 1
         curve = self.curve
+        sample = self._sample_delay
         if curve is None:
             departure = self._hold_through_outage(now, n_packets, size_bytes) if self._has_outages else now
             if departure < 0:
                 stats.queue_full += 1
                 return QUEUE_FULL, now
+            arrival = departure + (sample() if sample is not None else self._fixed_delay_s)
         else:
+            delay_after = self._fixed_delay_s
+            if sample is None:
+                joined = now
+            else:  # netem: the jitter offset before the bottleneck, in the order sent (module docstring)
+                joined = now + sample() - delay_after
+                if joined < self._joined_s:
+                    joined = self._joined_s
+            self._joined_s = joined
             rate = self._constant_rate  # set for a plain bandwidth limit: the curve inlined
-            served_now = now * rate if rate else curve.bytes_by(now)
+            served_now = joined * rate if rate else curve.bytes_by(joined)
             start = self._served_to
             if start <= served_now:  # idle: every message admitted before has been served
                 start = served_now
@@ -226,20 +265,14 @@ class Link:
                     self._queue.clear()
                     self._queued_packets = 0
             if self._queued_packets or n_packets > self._empty_queue_admits:  # else it fits: skip the check
-                admitted = self._admit(served_now, start, n_packets, size_bytes)
+                admitted, admitted_bytes = self._admit(served_now, start, n_packets, size_bytes)
                 if admitted < n_packets:
                     stats.queue_full += 1
                     if admitted and self.per_packet:  # fragments that fit still use the link (and are wasted)
-                        self._enqueue(start, admitted * mtu, admitted)
+                        self._enqueue(start, admitted_bytes, admitted)
                     return QUEUE_FULL, now
             end = self._enqueue(start, size_bytes, n_packets)
-            departure = end / rate if rate else curve.time_for(end)
-        sample = self._sample_delay
-        arrival = departure + (sample() if sample is not None else self._fixed_delay_s)
-        if self.keep_order:
-            if arrival < self._last_arrival:
-                arrival = self._last_arrival
-            self._last_arrival = arrival
+            arrival = (end / rate if rate else curve.time_for(end)) + delay_after
         if self.per_packet:
             units = n_packets
             lost = self._lost_packets is not None and self._lost_packets(n_packets)
@@ -265,26 +298,57 @@ class Link:
         end = float(self.outages[i, 1])
         if self._held_until != end:  # a new outage: its queue starts empty
             self._held_until, self._held_packets, self._held_bytes = end, 0, 0
-        limit_packets, limit_bytes = self.limit_packets, self.limit_bytes
-        if (limit_packets is not None and self._held_packets + n_packets > limit_packets) or (
-            limit_bytes is not None and self._held_bytes + size_bytes > limit_bytes
-        ):
+        admitted, admitted_bytes = self._fragments_that_fit(
+            self.limit_packets, self.limit_bytes, self._held_packets, self._held_bytes, n_packets, size_bytes
+        )
+        if admitted < n_packets:
+            if admitted and self.per_packet:  # fragments that fit wait in the queue too (and are wasted)
+                self._held_packets += admitted
+                self._held_bytes += admitted_bytes
             return -1.0
         self._held_packets += n_packets
         self._held_bytes += size_bytes
         return end
 
-    def _admit(self, served_now: float, start: float, n_packets: int, size_bytes: int) -> int:
-        """How many of the message's packets fit in the drop-tail queue now."""
+    def _fragments_that_fit(
+        self,
+        limit_packets: int | None,
+        limit_bytes: float | None,
+        queued_packets: int,
+        queued_bytes: float,
+        n_packets: int,
+        size_bytes: int,
+    ) -> tuple[int, int]:
+        """(packets, bytes) of a message's packets that a drop-tail queue holding `queued_*` takes
+        when they are offered one by one: full MTUs, then the short last one. With `loss_unit:
+        message` the message fits whole or not at all ((0, 0))."""
+        mtu = self.mtu
+        if limit_bytes is not None:
+            free = limit_bytes - queued_bytes
+            if size_bytes <= free:
+                return n_packets, size_bytes
+            if not self.per_packet:
+                return 0, 0
+            last = size_bytes - (n_packets - 1) * mtu
+            full = min(n_packets - 1, max(0, int(free // mtu)))
+            if last <= free - full * mtu:  # refused full packets leave room the last fragment fits in
+                return full + 1, full * mtu + last
+            return full, full * mtu
+        if limit_packets is not None:
+            admitted = min(n_packets, max(0, limit_packets - queued_packets))
+            if admitted == n_packets:
+                return n_packets, size_bytes
+            return (admitted, admitted * mtu) if self.per_packet else (0, 0)
+        return n_packets, size_bytes
+
+    def _admit(self, served_now: float, start: float, n_packets: int, size_bytes: int) -> tuple[int, int]:
+        """(packets, bytes) of the message that fit in the drop-tail queue now."""
         if self.limit_bytes is not None:
-            free = self.limit_bytes - (start - served_now)
-            return n_packets if size_bytes <= free else max(0, int(free // self.mtu))
+            return self._fragments_that_fit(None, self.limit_bytes, 0, start - served_now, n_packets, size_bytes)
         if self.limit_packets is not None:
-            if not self._queued_packets:
-                return min(n_packets, self.limit_packets)
-            free_packets = self.limit_packets - self._drain(served_now)
-            return min(n_packets, max(0, free_packets))
-        return n_packets
+            queued = self._drain(served_now) if self._queued_packets else 0
+            return self._fragments_that_fit(self.limit_packets, None, queued, 0.0, n_packets, size_bytes)
+        return n_packets, size_bytes
 
     def _enqueue(self, start: float, size_bytes: float, n_packets: int) -> float:
         end = start + size_bytes
