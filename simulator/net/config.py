@@ -149,10 +149,66 @@ class LinkConfig(StrictModel):
         return self.bandwidth_mbps is not None or self.trace is not None
 
 
+class Transport(StrEnum):
+    MESSAGE = "message"  # the paper's drop node: whole keyframes lost or not, app-level ACK/retransmission
+    TCP = "tcp"  # keyframes as a byte stream over TCP (ROS TCPROS): packet loss recovered by TCP
+
+
+class CongestionControl(StrEnum):
+    CUBIC = "cubic"
+    NEWRENO = "newreno"
+
+
+class Recovery(StrEnum):
+    PRR = "prr"  # RFC 6937 proportional rate reduction (Linux, ns-3 default)
+    CLASSIC = "classic"  # cwnd = ssthresh for the whole recovery (RFC 6675 with pipe)
+
+
+class TcpConfig(StrictModel):
+    """One TCP connection per agent and direction (keyframes up, ACKs down), as ROS 1 TCPROS.
+    Defaults are Linux's and ns-3 3.44's where they agree (header: IPv4 20 + TCP 20 + timestamps 12)."""
+
+    congestion_control: CongestionControl = CongestionControl.CUBIC
+    hystart: bool = True  # CUBIC's hybrid slow start (Linux and ns-3 default)
+    cubic_tcp_friendly: bool = True  # CUBIC's TCP-friendly region (RFC 8312 4.2; Linux and ns-3 default)
+    header_bytes: Count = 52  # per segment on the wire; MSS = mtu_bytes - header_bytes
+    initial_window_segments: Count = 10  # RFC 6928
+    send_buffer_bytes: Count = 1 << 20
+    receive_buffer_bytes: Count = 1 << 20
+    min_rto_ms: TimeoutMs = 200.0  # Linux TCP_RTO_MIN
+    max_rto_ms: TimeoutMs = 60_000.0
+    initial_rto_ms: TimeoutMs = 1000.0  # RFC 6298, before the handshake's RTT sample
+    delayed_ack_segments: Count = 2  # ACK every second full segment ...
+    delayed_ack_timeout_ms: TimeoutMs = 40.0  # ... or after this (Linux's minimum delayed ACK)
+    dupack_threshold: Count = 3
+    recovery: Recovery = Recovery.PRR
+    timestamps: bool = True  # RFC 7323: RTT samples from every ACK; false: Karn's rule (no samples of retransmissions)
+    restart_after_idle: bool = True  # Linux tcp_slow_start_after_idle (ns-3 3.44 lacks it)
+    grow_only_when_cwnd_limited: bool = True  # Linux tcp_is_cwnd_limited (RFC 7661): no growth while app-limited
+
+    @model_validator(mode="after")
+    def _rto_order(self) -> "TcpConfig":
+        if self.max_rto_ms < self.min_rto_ms:
+            raise ValueError("max_rto_ms must be >= min_rto_ms")
+        return self
+
+
 class NetworkConfig(StrictModel):
     uplink: LinkConfig = Field(default_factory=LinkConfig)
     downlink: LinkConfig = Field(default_factory=lambda: LinkConfig(delay_ms=0.06))
     agents_per_cell: Count | None = None  # None: one uplink per agent; N: N agents share one
+    transport: Transport = Transport.MESSAGE
+    tcp: TcpConfig = Field(default_factory=TcpConfig)
+
+    @model_validator(mode="after")
+    def _tcp_segments_fit(self) -> "NetworkConfig":
+        if self.transport is Transport.TCP:
+            for name, link in (("uplink", self.uplink), ("downlink", self.downlink)):
+                if link.mtu_bytes <= self.tcp.header_bytes:
+                    raise ValueError(
+                        f"{name}.mtu_bytes ({link.mtu_bytes}) must exceed tcp.header_bytes ({self.tcp.header_bytes})"
+                    )
+        return self
 
 
 class QueuePolicy(StrEnum):

@@ -83,6 +83,7 @@ class Link:
         self._corrupt_uniforms = uniform_stream(component_rng(run_seed, name, "corrupt"))
         self._corrupt_rate = config.corrupt_rate
         self._sample_delay = self.delay.sample if config.jitter_ms > 0 else None
+        self._sample_offset = self.delay.sample_offset if config.jitter_ms > 0 else None  # rate-limited links
         self._fixed_delay_s = config.delay_ms / 1000.0
         self.outages = outage_windows(config.outages, horizon_s, component_rng(run_seed, name, "outages"))
         self._has_outages = bool(self.outages.size)
@@ -204,12 +205,11 @@ class Link:
         mtu = self.mtu
         n_packets = (size_bytes + mtu - 1) // mtu or 1
         rate = self._constant_rate
-        sample = self._sample_delay
-        delay_after = self._fixed_delay_s
-        if sample is None:
+        offset = self._sample_offset
+        if offset is None:
             joined = now
         else:  # netem: the jitter offset before the bottleneck, in the order sent
-            joined = now + sample() - delay_after
+            joined = now + offset()
             if joined < self._joined_s:
                 joined = self._joined_s
         self._joined_s = joined
@@ -225,7 +225,7 @@ class Link:
         )[0] < n_packets:  # (an empty queue that takes the whole message needs no check)
             stats.queue_full += 1
             return QUEUE_FULL, now
-        arrival = self._enqueue(start, size_bytes, n_packets) / rate + delay_after
+        arrival = self._enqueue(start, size_bytes, n_packets) / rate + self._fixed_delay_s
         lost = self._lost_message
         if lost is not None and lost():
             stats.lost += 1
@@ -240,19 +240,19 @@ class Link:
         mtu = self.mtu
         n_packets = (size_bytes + mtu - 1) // mtu or 1
         curve = self.curve
-        sample = self._sample_delay
         if curve is None:
             departure = self._hold_through_outage(now, n_packets, size_bytes) if self._has_outages else now
             if departure < 0:
                 stats.queue_full += 1
                 return QUEUE_FULL, now
+            sample = self._sample_delay
             arrival = departure + (sample() if sample is not None else self._fixed_delay_s)
         else:
-            delay_after = self._fixed_delay_s
-            if sample is None:
+            offset = self._sample_offset
+            if offset is None:
                 joined = now
             else:  # netem: the jitter offset before the bottleneck, in the order sent (module docstring)
-                joined = now + sample() - delay_after
+                joined = now + offset()
                 if joined < self._joined_s:
                     joined = self._joined_s
             self._joined_s = joined
@@ -272,7 +272,7 @@ class Link:
                         self._enqueue(start, admitted_bytes, admitted)
                     return QUEUE_FULL, now
             end = self._enqueue(start, size_bytes, n_packets)
-            arrival = (end / rate if rate else curve.time_for(end)) + delay_after
+            arrival = (end / rate if rate else curve.time_for(end)) + self._fixed_delay_s
         if self.per_packet:
             units = n_packets
             lost = self._lost_packets is not None and self._lost_packets(n_packets)

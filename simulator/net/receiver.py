@@ -12,13 +12,16 @@ cloud, optionally `ack_delay_s` before its ACK leaves). Each inbox is connected 
 uploader (`connect`), which is where its ACKs go.
 """
 
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import simpy
 
 from simulator.net.link import CORRUPTED, DELIVERED
 from simulator.net.records import InboxStats, KeyframeRecord
 from simulator.net.transport import MessageTransport
+
+if TYPE_CHECKING:
+    from simulator.net.tcp_transport import AgentStreams
 
 
 class CloudIngest(Protocol):
@@ -53,6 +56,7 @@ class AgentInbox:
     __slots__ = (
         "_ack_bytes",
         "_ack_delay_s",
+        "_ack_stream",
         "_acks",
         "_ingest",
         "_transmit",
@@ -71,9 +75,11 @@ class AgentInbox:
         ack_bytes: int,
         ack_delay_s: float = 0.0,
         ingest: CloudIngest | None = None,
+        ack_stream: "AgentStreams | None" = None,
     ) -> None:
         self.env = env
         self.agent = agent
+        self._ack_stream = ack_stream  # link.transport tcp: the ACKs go down the agent's TCP stream
         self.stats = InboxStats()
         self.inserted: set[int] = set()  # seqs inserted: a good copy of one of these is a duplicate
         # the link-only cloud's database, as its insertions in order: a seq stored twice would show here
@@ -130,11 +136,14 @@ class AgentInbox:
             self.stored_seqs.append(seq)
             record.inserted_s = now
             stats.inserted += 1
-        fate, arrival = self._transmit(now + self._ack_delay_s, self._ack_bytes)
-        stats.acks_sent += 1
         acks = self._acks
         if acks is None:
             raise RuntimeError(f"agent {self.agent}'s inbox has no uploader to ACK (connect it first)")
+        stats.acks_sent += 1
+        if self._ack_stream is not None:  # over TCP: it reaches `acks` when the stream delivers it
+            self._ack_stream.send_ack(now + self._ack_delay_s, record, self._ack_bytes, acks)
+            return None
+        fate, arrival = self._transmit(now + self._ack_delay_s, self._ack_bytes)
         if fate is DELIVERED:
             acks.ack_on_the_way(arrival, record, False)
             return arrival

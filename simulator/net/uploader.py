@@ -24,6 +24,7 @@ what the network has brought by now.
 import heapq
 import math
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import simpy
 
@@ -41,6 +42,9 @@ from simulator.net.receiver import AgentInbox
 from simulator.net.records import ACCEPTED, BLOCKED, DROPPED, DropReason, KeyframeRecord, Offer, UploaderStats
 from simulator.net.transport import MessageTransport
 from simulator.net.wakeup import Wakeup
+
+if TYPE_CHECKING:
+    from simulator.net.tcp_transport import AgentStreams
 
 _TIMEOUT_STEPS = 64  # backed-off timeouts precomputed per attempt (beyond: the last)
 
@@ -70,11 +74,16 @@ class EdgeUploader:
         cloud: AgentInbox,
         fixed_bytes: int = 0,
         run_reaches_s: float = 0.0,
+        stream: "AgentStreams | None" = None,
     ) -> None:
         self.env = env
         self.agent = agent
         self.config = config
         self.uplink = uplink
+        self._stream = stream  # link.transport tcp: copies go into the agent's TCP stream (tcp_transport.py)
+        if stream is not None:
+            self._send = self._send_on_stream  # type: ignore[method-assign]
+            stream.connect(self._copy_on_stream_arrives)
         self._deliver = cloud.deliver  # (record, payload, corrupted, arrival_s) -> intact ACK's arrival or None
         self.budget_bytes = int(config.budget_mb * 1e6)
         self.max_count = config.max_queue_keyframes
@@ -269,6 +278,30 @@ class EdgeUploader:
             elif self._copy_on_the_way(record, fate is CORRUPTED, arrival, attempt, deadline):
                 return
         self._watch(deadline, record.seq, attempt)
+
+    def _send_on_stream(self, record: KeyframeRecord, now: float) -> None:
+        """`_send` over TCP: the copy is written into the stream, which calls
+        `_copy_on_stream_arrives` when the cloud has all of it. TCP delivers what it accepted, so the
+        attempt's fate is `delivered` (still in flight if the run ends first); the timer is armed."""
+        times = record.attempt_times
+        attempt = len(times)
+        assert self._stream is not None
+        self._stream.send_keyframe(now, record.size_bytes, (record, record.payload))
+        times.append(now)
+        record.attempt_fates.append(DELIVERED)
+        record.in_flight = True
+        self._in_flight += 1
+        stats = self.stats
+        stats.attempts += 1
+        if attempt:
+            stats.retransmissions += 1
+        self._watch(now + self._timeouts[attempt if attempt < _TIMEOUT_STEPS else -1], record.seq, attempt)
+
+    def _copy_on_stream_arrives(self, message: tuple[KeyframeRecord, object], t_s: float) -> None:
+        """A copy written into the TCP stream is fully received by the cloud, now."""
+        self.sync()
+        record, payload = message
+        self._deliver(record, payload, False, t_s)
 
     def _copy_on_the_way(
         self, record: KeyframeRecord, corrupted: bool, arrival: float, attempt: int, deadline: float

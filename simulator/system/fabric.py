@@ -9,9 +9,10 @@ from typing import Any
 
 import simpy
 
-from simulator.net.config import NetworkConfig, ProtocolConfig
+from simulator.net.config import NetworkConfig, ProtocolConfig, Transport
 from simulator.net.link import Link
 from simulator.net.receiver import AgentInbox, CloudIngest
+from simulator.net.tcp_transport import AgentStreams, TcpDriver
 from simulator.net.uploader import EdgeUploader, uploader_class
 from simulator.system.outcome import AgentOutcome, LinkOutcome, LinkTrace
 
@@ -61,6 +62,13 @@ class NetworkFabric:
             agent: Link(network.downlink, run_seed, f"downlink/{agent}", horizon_s, base_dir)
             for agent in range(n_agents)
         }
+        self.streams: dict[int, AgentStreams] | None = None
+        if network.transport is Transport.TCP:  # one TCP connection up and one down per agent
+            driver = TcpDriver(env)
+            self.streams = {
+                agent: AgentStreams(driver, network.tcp, uplink_of[agent], self.downlinks[agent])
+                for agent in range(n_agents)
+            }
         self.inboxes = {
             agent: AgentInbox(
                 env,
@@ -69,6 +77,7 @@ class NetworkFabric:
                 protocol.ack_size_bytes,
                 ack_delay_s,
                 ingest[agent] if ingest is not None else None,
+                self.streams[agent] if self.streams is not None else None,
             )
             for agent in range(n_agents)
         }
@@ -81,6 +90,7 @@ class NetworkFabric:
                 self.inboxes[agent],
                 memories[agent].total(0),
                 run_reaches_s,
+                self.streams[agent] if self.streams is not None else None,
             )
             for agent in range(n_agents)
         }

@@ -87,13 +87,13 @@ def test_served_bytes_in_the_timeseries_are_flat_in_an_outage():
         link={"uplink": {"bandwidth_mbps": 20, "queue": {"bytes": 10**9}, "outages": {"windows_s": [[10, 25]]}}},
         output={"timeseries_interval_s": 0.5},
     )
-    fabric = simulate(s).fabric
-    trace = fabric.link_trace
+    out = simulate(s)
+    trace = out.link_trace
     t, served = np.array(trace.t_s), np.array(trace.served_bytes)
     inside = (t >= 10.0) & (t <= 25.0)
     assert served[inside].max() == served[inside].min()  # nothing served while off
     assert np.all(np.diff(served) >= 0)
-    uplink = fabric.uplinks["uplink/0"]
+    uplink = out.uplinks["uplink/0"]
     admitted = uplink.stats.bytes_admitted
     assert admitted > 40 * 2 * 0.5e6  # retransmissions of copies whose ACK timed out in the outage
-    assert served[-1] <= uplink.bytes_served_by(1e6) == admitted  # everything is served in the end
+    assert served[-1] <= uplink.bytes_served <= admitted  # (a resent copy may still be on the link at the end)

@@ -1,0 +1,170 @@
+"""slamsim's TCP model against the ns-3 reference runs (`../shared/tools/ns3_tcp_reference`).
+
+Per case of the reference grid (bandwidth x one-way delay x packet loss, 2 agents, 0.5 MB
+keyframes at 1.9 Hz for 60 s) the same workload runs through `tcp.TcpConnection` for several
+seeds; the mean of each metric is compared with ns-3's single run:
+
+- keyframes received by 60 s per agent and the goodput they make: within 15 %, or within one
+  keyframe when ns-3's count is single-digit;
+- median upload latency (creation to fully received): within 15 %, or, when ns-3's count is
+  single-digit, within the time one more keyframe takes at ns-3's goodput (the median of a
+  handful of keyframes moves by that much with one keyframe more or less);
+- most keyframes waiting at the edge (created, not yet acknowledged): within 15 % (at least 1).
+
+ns-3 3.44 has no restart after idle, so the model runs with `restart_after_idle: false` here.
+"""
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from simulator.net.config import TcpConfig
+from simulator.net.tcp_cc import mathis_goodput_bps
+from simulator.net.tcp_workload import KeyframeStreamCase, KeyframeTimes, run_keyframe_stream, stream_metrics
+from simulator.paths import shared_data_dir
+
+RATES_MBPS = (100, 20, 10)
+DELAYS_MS = (0.25, 100, 300)
+LOSSES = (0, 0.01, 0.05, 0.1)
+TOLERANCE = 0.15
+KEYFRAME_BITS = 500_000 * 8
+MSS_BYTES = 1448
+ACK_DELAY_MS = 0.06
+
+
+def reference_dir() -> Path:
+    return shared_data_dir().parent / "tools" / "ns3_tcp_reference"
+
+
+def case_name(rate_mbps: float, delay_ms: float, loss: float) -> str:
+    return f"r{rate_mbps:g}_d{delay_ms:g}_l{loss:g}"
+
+
+def validation_config() -> TcpConfig:
+    """The settings of the reference runs (ns3ref.py): CUBIC with SACK, MSS 1448, 1 MB buffers,
+    min RTO 200 ms, delayed ACK 2 segments / 40 ms, initial window 10, no restart after idle."""
+    return TcpConfig(restart_after_idle=False)
+
+
+def created_times() -> list[list[float]]:
+    raw = json.loads((reference_dir() / "created.json").read_text())
+    return [list(map(float, raw[k])) for k in sorted(raw, key=int)]
+
+
+def ns3_metrics(rate_mbps: float, delay_ms: float, loss: float) -> dict:
+    import pandas as pd
+
+    df = pd.read_csv(reference_dir() / "results" / f"{case_name(rate_mbps, delay_ms, loss)}.csv")
+    recv, acked = df.recv_s.where(df.recv_s >= 0), df.acked_s.where(df.acked_s >= 0)  # -1: never
+    times = KeyframeTimes(
+        agent=df.agent.tolist(), seq=df.seq.tolist(), created_s=df.created_s.tolist(),
+        recv_s=recv.tolist(), acked_s=acked.tolist(),
+    )
+    return stream_metrics(times)
+
+
+def model_metrics(rate_mbps: float, delay_ms: float, loss: float, seeds: int, config: TcpConfig) -> dict:
+    created = created_times()
+    if loss == 0:
+        seeds = 1  # nothing random without loss: every seed gives the same run
+    runs = [
+        stream_metrics(run_keyframe_stream(KeyframeStreamCase(rate_mbps, delay_ms, loss, created, seed=s), config))
+        for s in range(1, seeds + 1)
+    ]
+    return {k: float(np.nanmean([r[k] for r in runs])) for k in runs[0]}
+
+
+@dataclass
+class CaseComparison:
+    rate_mbps: float
+    delay_ms: float
+    loss: float
+    ns3: dict
+    model: dict
+
+    @property
+    def single_digit(self) -> bool:
+        return self.ns3["received_by_60s"] < 10
+
+    def count_ok(self) -> bool:
+        a, b = self.model["received_by_60s"], self.ns3["received_by_60s"]
+        return abs(a - b) <= 1.0 if self.single_digit else abs(a - b) <= TOLERANCE * b
+
+    def latency_ok(self) -> bool:
+        a, b = self.model["p50_s"], self.ns3["p50_s"]
+        slack = TOLERANCE * b
+        if self.single_digit:
+            slack = max(slack, KEYFRAME_BITS / (self.ns3["goodput_mbps"] * 1e6))
+        return abs(a - b) <= slack
+
+    def waiting_ok(self) -> bool:
+        a, b = self.model["max_waiting"], self.ns3["max_waiting"]
+        return abs(a - b) <= max(1.0, TOLERANCE * b)
+
+    @property
+    def passed(self) -> bool:
+        return self.count_ok() and self.latency_ok() and self.waiting_ok()
+
+    @property
+    def mathis_mbps(self) -> float:
+        rtt = (self.delay_ms + ACK_DELAY_MS) / 1000.0
+        return min(float(self.rate_mbps), mathis_goodput_bps(MSS_BYTES, rtt, self.loss) / 1e6)
+
+
+def compare(rate_mbps: float, delay_ms: float, loss: float, seeds: int = 5) -> CaseComparison:
+    return CaseComparison(
+        rate_mbps, delay_ms, loss, ns3_metrics(rate_mbps, delay_ms, loss),
+        model_metrics(rate_mbps, delay_ms, loss, seeds, validation_config()),
+    )
+
+
+def grid() -> list[tuple[float, float, float]]:
+    return [(r, d, p) for r in RATES_MBPS for d in DELAYS_MS for p in LOSSES]
+
+
+def table_rows(cases: list[CaseComparison]) -> list[dict]:
+    rows = []
+    for c in cases:
+        rows.append({
+            "rate_mbps": c.rate_mbps, "delay_ms": c.delay_ms, "loss": c.loss,
+            "ns3_received_by_60s": c.ns3["received_by_60s"], "model_received_by_60s": c.model["received_by_60s"],
+            "ns3_goodput_mbps": c.ns3["goodput_mbps"], "model_goodput_mbps": c.model["goodput_mbps"],
+            "mathis_mbps": c.mathis_mbps,
+            "ns3_p50_s": c.ns3["p50_s"], "model_p50_s": c.model["p50_s"],
+            "ns3_max_waiting": c.ns3["max_waiting"], "model_max_waiting": c.model["max_waiting"],
+            "count_ok": c.count_ok(), "latency_ok": c.latency_ok(), "waiting_ok": c.waiting_ok(), "passed": c.passed,
+        })
+    return rows
+
+
+def markdown_table(rows: list[dict], seeds: int) -> str:
+    def fmt(x: float) -> str:
+        return "–" if isinstance(x, float) and math.isnan(x) else f"{x:.3g}"
+
+    passed = sum(r["passed"] for r in rows)
+    lines = [
+        f"# slamsim's TCP model against ns-3 3.44 ({passed} of {len(rows)} cases within the criteria)",
+        "",
+        f"Model: mean of {seeds} seeds; ns-3: one run (`../shared/tools/ns3_tcp_reference`). Criteria in "
+        "`simulator/net/tcp_validation.py`. Regenerate: `pytest benchmarks/bench_tcp.py -m bench -s -k grid`.",
+        "",
+        "| Mbit/s | delay ms | loss | KF by 60 s ns-3 / model | goodput Mbit/s ns-3 / model (Mathis) "
+        "| p50 s ns-3 / model | max waiting ns-3 / model | ok |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        checks = (("n", r["count_ok"]), ("l", r["latency_ok"]), ("w", r["waiting_ok"]))
+        flags = "".join(name for name, ok in checks if not ok)
+        lines.append(
+            f"| {r['rate_mbps']:g} | {r['delay_ms']:g} | {r['loss'] * 100:g} % "
+            f"| {fmt(r['ns3_received_by_60s'])} / {fmt(r['model_received_by_60s'])} "
+            f"| {fmt(r['ns3_goodput_mbps'])} / {fmt(r['model_goodput_mbps'])} ({fmt(r['mathis_mbps'])}) "
+            f"| {fmt(r['ns3_p50_s'])} / {fmt(r['model_p50_s'])} "
+            f"| {fmt(r['ns3_max_waiting'])} / {fmt(r['model_max_waiting'])} "
+            f"| {'yes' if r['passed'] else 'no (' + flags + ')'} |"
+        )
+    lines += ["", "ok: n = keyframes by 60 s (and goodput), l = median latency, w = most waiting."]
+    return "\n".join(lines) + "\n"
