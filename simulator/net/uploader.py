@@ -37,7 +37,7 @@ from simulator.net.deferred import (
     DeferredArrivals,
     agent_rank,
 )
-from simulator.net.link import CORRUPTED, DELIVERED
+from simulator.net.link import CORRUPTED, DELIVERED, Fate
 from simulator.net.receiver import AgentInbox
 from simulator.net.records import ACCEPTED, BLOCKED, DROPPED, DropReason, KeyframeRecord, Offer, UploaderStats
 from simulator.net.transport import MessageTransport
@@ -255,10 +255,10 @@ class EdgeUploader:
             if record is not None and not record.in_flight:  # else released or dropped meanwhile
                 self._send(record, now)
 
-    def _send(self, record: KeyframeRecord, now: float) -> None:
+    def _attempt_made(self, record: KeyframeRecord, now: float, fate: Fate) -> tuple[int, float]:
+        """Count an attempt sent now; returns its index and its retransmission deadline."""
         times = record.attempt_times
         attempt = len(times)
-        fate, arrival = self.uplink.transmit(now, record.size_bytes)
         times.append(now)
         record.attempt_fates.append(fate)
         record.in_flight = True
@@ -267,7 +267,11 @@ class EdgeUploader:
         stats.attempts += 1
         if attempt:
             stats.retransmissions += 1
-        deadline = now + self._timeouts[attempt if attempt < _TIMEOUT_STEPS else -1]
+        return attempt, now + self._timeouts[attempt if attempt < _TIMEOUT_STEPS else -1]
+
+    def _send(self, record: KeyframeRecord, now: float) -> None:
+        fate, arrival = self.uplink.transmit(now, record.size_bytes)
+        attempt, deadline = self._attempt_made(record, now, fate)
         if fate is DELIVERED or fate is CORRUPTED:
             if arrival < self._react_at_send_before_s:
                 # an instant cloud that gets this agent's copies in the order sent: its reaction
@@ -283,19 +287,10 @@ class EdgeUploader:
         """`_send` over TCP: the copy is written into the stream, which calls
         `_copy_on_stream_arrives` when the cloud has all of it. TCP delivers what it accepted, so the
         attempt's fate is `delivered` (still in flight if the run ends first); the timer is armed."""
-        times = record.attempt_times
-        attempt = len(times)
         assert self._stream is not None
         self._stream.send_keyframe(now, record.size_bytes, (record, record.payload))
-        times.append(now)
-        record.attempt_fates.append(DELIVERED)
-        record.in_flight = True
-        self._in_flight += 1
-        stats = self.stats
-        stats.attempts += 1
-        if attempt:
-            stats.retransmissions += 1
-        self._watch(now + self._timeouts[attempt if attempt < _TIMEOUT_STEPS else -1], record.seq, attempt)
+        attempt, deadline = self._attempt_made(record, now, DELIVERED)
+        self._watch(deadline, record.seq, attempt)
 
     def _copy_on_stream_arrives(self, message: tuple[KeyframeRecord, object], t_s: float) -> None:
         """A copy written into the TCP stream is fully received by the cloud, now."""
