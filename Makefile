@@ -25,6 +25,8 @@ lint: $(STAMP)
 	$(VENV)/bin/mypy
 
 bench: $(STAMP)
+	$(PY) -m pip install --quiet --disable-pip-version-check -c requirements/constraints.txt -e '.[dev,peer]' \
+		|| echo "pyorbslam3 not installable: bench_accuracy reports the ORB-SLAM3 comparison as blocked"
 	$(PY) -m pytest benchmarks -q -s -m bench -p no:cacheprovider
 
 figures: $(STAMP)

@@ -40,3 +40,12 @@ class CameraIntrinsics:
 # TUM fr1 calibration (the images carry some distortion; see ../shared/guides/conventions.md).
 TUM_FR1 = CameraIntrinsics(517.306408, 516.469215, 318.643040, 255.313989, 640, 480)
 TUM_DEFAULT = CameraIntrinsics(525.0, 525.0, 319.5, 239.5, 640, 480)
+
+# The Kinect v1 RGB camera of TUM's fr1/fr2/fr3 sequences: a rolling-shutter CMOS streaming 640x480 at
+# 30 Hz. Its row readout is not published (by TUM or Microsoft); we take the spec's bound for a sensor
+# that reads rows continuously over the frame period, first to last row in 1 / 30 s, with no blanking
+# deducted. It is a camera property, not fitted to any trajectory: on fr1_rpy_100 the frontend's APE is
+# 0.010-0.035 m over readouts 0-33 ms (README, "Rolling shutter"), and the value that minimised it there
+# (20 ms, used before) is not used. Rendered frames are global shutter (pybullet renders an instant).
+KINECT_V1_RGB_RATE_HZ = 30.0
+KINECT_V1_RGB_READOUT_S = 1.0 / KINECT_V1_RGB_RATE_HZ

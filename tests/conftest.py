@@ -9,3 +9,19 @@ def shared_data():
     if not path.is_dir():
         pytest.fail(f"shared data not found at {path} (set SLAMSIM_SHARED_DATA)")
     return path
+
+
+@pytest.fixture(scope="session")
+def naive_pnp():
+    """`naive_pnp_odometry` of benchmarks/naive_pnp.py, the accuracy reference (benchmarks/ is no package)."""
+    import importlib.util
+    import sys
+
+    from simulator.paths import PROJECT_ROOT
+
+    spec = importlib.util.spec_from_file_location("naive_pnp", PROJECT_ROOT / "benchmarks" / "naive_pnp.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclass looks its module up there
+    spec.loader.exec_module(module)
+    return module.naive_pnp_odometry

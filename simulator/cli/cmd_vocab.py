@@ -1,6 +1,7 @@
 """`slamsim vocab train SEQUENCE_DIR... [--out PATH]`: train a binary vocabulary tree (k-majority over ORB
 descriptors) from recorded TUM-layout sequences, cached under `.cache/vocabulary/`;
-`slamsim vocab info PATH`: describe a trained tree (.npz) or a DBoW2 vocabulary file."""
+`slamsim vocab info PATH`: describe a trained tree (.npz) or a DBoW2 vocabulary file. `--out X.txt` writes
+DBoW2's text format (ORB-SLAM's ORBvoc.txt layout) instead of the .npz tree."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sub = parser.add_subparsers(dest="vocab_command", required=True)
     train = sub.add_parser("train", help="train a vocabulary tree from TUM-layout sequences (cached)")
     train.add_argument("sequences", type=Path, nargs="+", help="TUM-layout sequence directories")
-    train.add_argument("--out", type=Path, default=None, help="also copy the tree (.npz) to PATH")
+    train.add_argument("--out", type=Path, default=None, help="also write the tree to PATH (.npz; .txt: DBoW2 text)")
     train.add_argument("--k", type=int, default=10, help="branching factor (default 10)")
     train.add_argument("--depth", type=int, default=5, help="levels L (default 5: up to k^L words)")
     train.add_argument("--every", type=int, default=5, help="use every N-th frame (default 5)")
@@ -45,7 +46,12 @@ def run_train(args: argparse.Namespace) -> int:
         f"vocabulary: {voc.n_words} words (k={voc.k}, L={voc.depth}) from {len(images)} frames, "
         f"{'cached' if cached else 'trained'}: {path}"
     )
-    if args.out is not None:
+    if args.out is not None and args.out.suffix == ".txt":
+        from simulator.slam.vocabulary_text import write_dbow2_text
+
+        write_dbow2_text(voc, args.out)
+        print(f"written as DBoW2 text to {args.out}")
+    elif args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(path, args.out)
         print(f"copied to {args.out}")

@@ -23,6 +23,7 @@ import numpy as np
 
 from simulator.slam.backend_config import BackendConfig
 from simulator.slam.bow_database import BowDatabase
+from simulator.slam.covisibility import CovisibilityConfig, covisibility_edges
 from simulator.slam.fusion import FusedMap, fuse_grids
 from simulator.slam.keyframe import Keyframe
 from simulator.slam.keyframe_db import KeyframeDatabase, KeyframeRecord, keypoint_points
@@ -52,6 +53,12 @@ class BackendWork:
     batch_iterations: int = 0
     grid_cells_updated: int = 0
     keyframes_reintegrated: int = 0
+    # covisibility registration of the new keyframe against its predecessors (slam/covisibility.py)
+    covis_pairs: int = 0  # keyframe pairs tried
+    covis_points_projected: int = 0
+    covis_descriptor_pairs: int = 0  # guided-search Hamming distances
+    covis_refine_iterations: int = 0  # Gauss-Newton iterations
+    covis_edges: int = 0  # between factors added
 
 
 @dataclass
@@ -94,6 +101,7 @@ class CloudBackend:
         self._cast_pose: dict[int, np.ndarray] = {}  # entry -> pose its scan was ray-cast at
         self._fused: FusedMap | None = None
         self._fused_dirty = True
+        self._covis = CovisibilityConfig(window=config.covisibility_window)
 
     @classmethod
     def from_config(cls, config: BackendConfig) -> "CloudBackend":
@@ -151,6 +159,8 @@ class CloudBackend:
             return report
         w = report.work
         self._add_to_graph(record)
+        if self.config.covisibility:
+            self._add_covisibility(record, w)
         self.keyframes.mark_in_graph(record)
         stats = self.graph.update()  # iSAM2 with only this keyframe's node and factor
         w.new_factors, w.variables_reeliminated = stats.new_factors, stats.variables_reeliminated
@@ -232,6 +242,29 @@ class CloudBackend:
         )
         idx = self.graph.add_factor(FactorSpec("prior", (key,), prior, sig, tag=f"agent{rec.agent_id}"))
         self._priors.setdefault(rec.agent_id, []).append((idx, rec.seq, strong))
+
+    def _add_covisibility(self, rec: KeyframeRecord, w: BackendWork) -> None:
+        """Between factors from the keyframe's covisible predecessors (same agent and segment)."""
+        earlier = sorted(
+            (r for r in self.keyframes.agent_records(rec.agent_id) if r.in_graph and r.segment == rec.segment
+             and r.seq < rec.seq),
+            key=lambda r: r.seq,
+        )
+        res = covisibility_edges(rec, earlier, self._covis)
+        by_entry = {r.entry: r for r in earlier}
+        for edge in res.edges:
+            a = by_entry[edge.entries[0]]
+            self.graph.add_factor(
+                FactorSpec(
+                    kind="odom", keys=(pose_key(a.agent_id, a.seq), pose_key(rec.agent_id, rec.seq)),
+                    measured=edge.relative_pose, information=edge.information, tag="covis",
+                )
+            )
+        cw = res.work
+        w.covis_pairs, w.covis_points_projected = cw.pairs_tried, cw.points_projected
+        w.covis_descriptor_pairs, w.covis_refine_iterations, w.covis_edges = (
+            cw.descriptors_compared, cw.refine_iterations, cw.edges,
+        )
 
     # ------------------------------------------------------------------------------ loops and frames
     def _loop_spec(self, res: LoopResult) -> FactorSpec:

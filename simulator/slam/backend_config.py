@@ -65,6 +65,9 @@ class BackendConfig(BaseModel):
     prior_sigma_trans_m: float = Field(1e-4, gt=0.0)
     segment_prior_sigma_rot_rad: float = Field(1.0, gt=0.0)  # weak prior on a new tracking segment
     segment_prior_sigma_trans_m: float = Field(10.0, gt=0.0)
+    # covisibility edges: each keyframe registered against its last N predecessors (slam/covisibility.py)
+    covisibility: bool = True
+    covisibility_window: int = Field(6, ge=1, le=50)
     isam2_relinearize_threshold: float = Field(0.1, gt=0.0)
     batch_after_loop: bool = True  # Levenberg-Marquardt over the whole graph after an accepted loop
     batch_max_iterations: int = Field(100, ge=1)

@@ -10,9 +10,9 @@ Per frame (`Frontend.track`):
    projected with it and matched to features within `match_radius_px` (guided matching). Too few matches
    fall back to brute-force matching against the whole window.
 3. PnP RANSAC (OpenCV EPnP, seeded RNG) from the predicted pose, then robust motion-only Gauss-Newton
-   over all matches with reprojection and depth residuals (`simulator.slam.pose`). Optionally
-   (`second_pass_radius_px` > 0) a second guided search around the RANSAC pose re-collects the matches
-   first; on fr1_rpy it changes the APE by < 1 mm for ~4 ms a frame, so it is off by default.
+   over all matches with reprojection and depth residuals (`simulator.slam.pose`). A second guided search
+   around the RANSAC pose re-collects the matches first on every frame with `second_pass_radius_px` > 0
+   (~4 ms a frame), and otherwise only where the matches were few (below).
 4. Tracking is lost when fewer than `min_inliers` survive or the pose jumps more than
    `max_frame_translation_m`. Then relocalization is tried (brute force against the window, RANSAC from
    scratch), on this frame and on the next ones; the pose is held meanwhile (`tracked` False). A frame
@@ -27,10 +27,17 @@ Per frame (`Frontend.track`):
    points from its depth for its other features (`local_map`), so points in view do not drift.
 
 With `distortion` given (real TUM data), keypoints are undistorted right after extraction (depth is read
-at the original pixel, where it is registered), and with `rolling_shutter_readout_s` > 0 they are moved
-to a global shutter at the middle row using the constant-velocity rotation; so map points, PnP and the
-keypoints a keyframe carries all follow the pinhole `intrinsics`. On fr1_rpy_100 (up to 110 deg/s) the
-rolling-shutter step takes the APE from ~0.03 m to ~0.013 m. Rendered data needs neither (defaults).
+at the original pixel, where it is registered), and with `rolling_shutter_readout_s` > 0 (a property of
+the camera, from its spec: `simulator.camera`) they are moved to a global shutter at the middle row
+(`measurements.rolling_shutter_correct`, rotation and, where the depth is known, translation): first with
+the constant-velocity motion for matching, then again with the motion from the last frame to the RANSAC
+and to the refined pose, since the prediction lags when the rotation speed changes. So map points, PnP and
+the keypoints a keyframe carries all follow the pinhole `intrinsics`. Rendered data needs neither.
+
+When a frame's matches are few (brute force was needed, or fewer RANSAC inliers than τ_track of the
+features: the prediction missed the motion, as after skipped frames), the matches are collected again
+around the RANSAC pose before the refinement, so the frame is not tracked (and perhaps made a keyframe)
+on a handful of matches.
 Nothing here reads ground truth; the odometry frame is `initial_pose` at the first frame.
 """
 
@@ -134,12 +141,16 @@ class Frontend:
         self._velocity: np.ndarray | None = None  # T_prev_cur of the last two tracked frames ...
         self._velocity_dt = 0.0  # ... and the time between them [s]
         self._last_timestamp_s: float | None = None
+        self._timestamp_s = 0.0  # of the frame being tracked
+        self._z = np.zeros(0)  # depth of this frame's keypoints [m], 0 = none
         self._last_kf_pose = pose.copy()
         self._next_seq = 0
         self._segment = 0
         self._frame_index = 0
         self._ever_started = False
         self._lost_frames = 0  # consecutive frames neither tracked nor relocalized
+        self._uv_rolling = np.zeros((0, 2), np.float32)  # this frame's undistorted keypoints before correction
+        self._uv_global_shutter: np.ndarray | None = None
         self._depth = DepthSampler(
             config.min_depth_m, config.max_depth_m, config.depth_patch_radius_px, config.depth_patch_max_inv_residual
         )
@@ -164,17 +175,19 @@ class Frontend:
     def track(self, rgb: np.ndarray, depth_m: np.ndarray, timestamp_s: float) -> FrameResult:
         cfg = self.config
         work = TrackingWork()
+        self._timestamp_s = float(timestamp_s)
         feats = self._extractor.extract(to_gray(rgb), depth_m)
         work.features_extracted = len(feats)
         work.depth_masked_detections = int(self._extractor.last_used_depth_mask)
         z = self._depth.sample(feats.uv, depth_m)  # depth is registered to the (distorted) RGB pixels
+        self._z = z
         if self.distortion is not None:
             feats.uv = undistort(feats.uv, self._K, self.distortion)
-        if self.rolling_shutter_readout_s > 0 and self._velocity is not None and self._velocity_dt > 0 and len(feats):
-            feats.uv = rolling_shutter_correct(
-                feats.uv, self._K, self.intrinsics.height, self.rolling_shutter_readout_s, self._velocity,
-                self._velocity_dt,
-            )
+        self._uv_global_shutter = None
+        if self.rolling_shutter_readout_s > 0 and len(feats):
+            self._uv_rolling = feats.uv.copy()  # undistorted, as read out row by row
+            if self._velocity is not None and self._velocity_dt > 0:  # for matching: the predicted motion
+                feats.uv = self._rolling_shutter(self._velocity, self._velocity_dt)
         index = self._frame_index
         self._frame_index += 1
 
@@ -317,7 +330,12 @@ class Frontend:
         if found is None:
             return None
         T_cw, mask = found
+        self._correct_at(T_cw, feats)
         radius = cfg.second_pass_radius_px
+        if radius <= 0 and (used_bf or mask.sum() < cfg.tau_track * len(feats)):
+            # few matches (brute force, or a prediction that missed the motion): the frame would become a
+            # keyframe for its low inlier ratio; first collect the matches around the RANSAC pose
+            radius = cfg.match_radius_px
         again = self._guided(T_cw, feats, radius, work) if radius > 0 else Matches.empty()
         if len(again) >= max(cfg.min_inliers, int(mask.sum())):
             T_ref, mask_ref = self._refine(feats, z, again, T_cw, np.ones(len(again), bool), work)
@@ -327,12 +345,31 @@ class Frontend:
                 T_cw, mask = self._refine(feats, z, matches, T_cw, mask, work)
         else:
             T_cw, mask = self._refine(feats, z, matches, T_cw, mask, work)
+        if self._correct_at(T_cw, feats):  # the keypoints moved with the refined motion: refine once more
+            T_cw, mask = self._refine(feats, z, matches, T_cw, mask, work)
         n_inliers = int(mask.sum())
         if not self._accept(T_cw, n_inliers):
             return None
         return _Estimate(
             np.linalg.inv(T_cw), len(matches), n_inliers, used_bf, matches.feature_idx[mask], matches.map_idx[mask]
         )
+
+    def _rolling_shutter(self, velocity: np.ndarray, dt_s: float) -> np.ndarray:
+        return rolling_shutter_correct(
+            self._uv_rolling, self._K, self.intrinsics.height, self.rolling_shutter_readout_s, velocity, dt_s,
+            self._z,
+        )
+
+    def _correct_at(self, T_cw: np.ndarray, feats: Features) -> bool:
+        """Re-do the rolling-shutter correction with the motion from the last frame to the pose `T_cw` (the
+        constant-velocity prediction lags behind when the rotation speed changes). True if it was done."""
+        if self.rolling_shutter_readout_s <= 0 or len(feats) == 0 or self._last_timestamp_s is None:
+            return False
+        dt = self._timestamp_s - self._last_timestamp_s
+        if dt <= 0 or self._lost_frames > 0:
+            return False
+        feats.uv = self._rolling_shutter(np.linalg.inv(self._pose) @ np.linalg.inv(T_cw), dt)
+        return True
 
     def _accept(self, T_cw: np.ndarray, n_inliers: int) -> bool:
         if n_inliers < self.config.min_inliers:

@@ -58,19 +58,31 @@ def undistort(uv: np.ndarray, K: np.ndarray, distortion: np.ndarray) -> np.ndarr
 
 
 def rolling_shutter_correct(
-    uv: np.ndarray, K: np.ndarray, height: int, readout_s: float, velocity: np.ndarray, velocity_dt_s: float
+    uv: np.ndarray,
+    K: np.ndarray,
+    height: int,
+    readout_s: float,
+    velocity: np.ndarray,
+    velocity_dt_s: float,
+    depth_m: np.ndarray | None = None,
 ) -> np.ndarray:
     """Move keypoints to where a global shutter at the middle row would have seen them.
 
-    Row v is read (v / H - 1/2) * readout seconds after the middle row. Under the constant-velocity model
-    (`velocity` = T_prev_cur over `velocity_dt_s`) the camera has turned by omega times that, so the bearing
-    seen at row v is rotated back by it (first order, rotation only: at 1-2 m the translation is negligible).
+    Row v is read delta = (v / H - 1/2) * readout seconds after the middle row. Under the constant-velocity
+    model (`velocity` = T_prev_cur, the motion over `velocity_dt_s`, twist (omega, t) to first order) a
+    static point seen at row v at X_obs (camera frame) was at X_mid = X_obs + delta / dt * (omega x X_obs + t)
+    in the middle-row camera. With `depth_m` (0 = none) the translation enters where the depth is known (it
+    matters close up: 0.4 m/s for 15 ms is 3 px at 1 m); without it only the rotation is undone.
     """
     rvec, _ = cv2.Rodrigues(velocity[:3, :3])
-    omega = np.asarray(rvec).reshape(3) / velocity_dt_s  # [rad/s] in the camera frame
-    delta = (uv[:, 1].astype(np.float64) / height - 0.5) * readout_s
+    omega = np.asarray(rvec).reshape(3)
+    frac = (uv[:, 1].astype(np.float64) / height - 0.5) * (readout_s / velocity_dt_s)
     bearing = np.stack([(uv[:, 0] - K[0, 2]) / K[0, 0], (uv[:, 1] - K[1, 2]) / K[1, 1], np.ones(len(uv))], axis=1)
-    corrected = bearing + np.cross(delta[:, None] * omega[None, :], bearing)  # R(delta * omega) @ b
+    step = np.cross(omega[None, :], bearing)  # omega x b
+    if depth_m is not None:
+        inv_z = np.divide(1.0, depth_m, out=np.zeros(len(uv)), where=depth_m > 0)
+        step += inv_z[:, None] * velocity[:3, 3][None, :]  # t / z, in bearing units
+    corrected = bearing + frac[:, None] * step
     z = corrected[:, 2]
     u = K[0, 0] * corrected[:, 0] / z + K[0, 2]
     v = K[1, 1] * corrected[:, 1] / z + K[1, 2]

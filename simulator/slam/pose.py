@@ -180,6 +180,24 @@ class _Correspondences:
         return JW @ J.reshape(6, -1).T, JW @ r.reshape(-1)
 
 
+def _correspondences(
+    points_w: np.ndarray, uv: np.ndarray, sigma_px: np.ndarray, depth_meas_m: np.ndarray, K: np.ndarray,
+    baseline_m: float,
+) -> _Correspondences:
+    bf = baseline_m * float(K[0, 0])
+    has_depth = (depth_meas_m > 0) & (bf > 0)
+    return _Correspondences(
+        points_w=np.ascontiguousarray(points_w.T, np.float64),
+        offset_px=K[:2, 2:] - uv.T,
+        disparity_px=np.where(has_depth, bf / np.where(has_depth, depth_meas_m, 1.0), 0.0),
+        bf_px_m=np.where(has_depth, bf, 0.0),
+        inv_sigma=1.0 / sigma_px,
+        huber=np.where(has_depth, math.sqrt(CHI2_STEREO), math.sqrt(CHI2_MONO)),
+        chi2_max=np.where(has_depth, CHI2_STEREO, CHI2_MONO),
+        focal_px=np.array([[K[0, 0]], [K[1, 1]]]),
+    )
+
+
 def refine_pose(
     T_cw: np.ndarray,
     points_w: np.ndarray,
@@ -193,18 +211,7 @@ def refine_pose(
     iterations: int,
 ) -> RefineResult:
     """Robust motion-only refinement of T_cw over all matches (see module docstring)."""
-    bf = baseline_m * float(K[0, 0])
-    has_depth = (depth_meas_m > 0) & (bf > 0)
-    matches = _Correspondences(
-        points_w=np.ascontiguousarray(points_w.T, np.float64),
-        offset_px=K[:2, 2:] - uv.T,
-        disparity_px=np.where(has_depth, bf / np.where(has_depth, depth_meas_m, 1.0), 0.0),
-        bf_px_m=np.where(has_depth, bf, 0.0),
-        inv_sigma=1.0 / sigma_px,
-        huber=np.where(has_depth, math.sqrt(CHI2_STEREO), math.sqrt(CHI2_MONO)),
-        chi2_max=np.where(has_depth, CHI2_STEREO, CHI2_MONO),
-        focal_px=np.array([[K[0, 0]], [K[1, 1]]]),
-    )
+    matches = _correspondences(points_w, uv, sigma_px, depth_meas_m, K, baseline_m)
     use = initial_inliers.copy()
     T = T_cw.copy()
     total_its = 0
@@ -230,3 +237,13 @@ def refine_pose(
         if converged:
             break  # the inlier set is stable: further rounds would repeat the same solve
     return RefineResult(T, use, total_its)
+
+
+def pose_information(
+    T_cw: np.ndarray, points_w: np.ndarray, uv: np.ndarray, sigma_px: np.ndarray, depth_meas_m: np.ndarray,
+    K: np.ndarray, baseline_m: float,
+) -> np.ndarray:
+    """The 6x6 information (Gauss-Newton J^T W J, Huber-weighted) of T_cw from these matches, left-perturbation
+    twist [omega, v]: the inverse covariance of the pose that `refine_pose` would find."""
+    matches = _correspondences(points_w, uv, sigma_px, depth_meas_m, K, baseline_m)
+    return matches.normal_equations(T_cw)[0]

@@ -41,9 +41,10 @@ class FactorSpec:
     kind: str  # "prior" | "odom" | "loop"
     keys: tuple[int, ...]
     measured: np.ndarray  # 4x4: prior pose, or Z_ij = T_i^-1 T_j
-    sigmas: tuple[float, ...]  # 6 standard deviations, rotation (rad) then translation (m)
+    sigmas: tuple[float, ...] = ()  # 6 standard deviations, rotation (rad) then translation (m) ...
     robust: bool = False
     tag: str = ""
+    information: np.ndarray | None = None  # ... or a full (6, 6) information matrix, GTSAM tangent order
 
 
 def sigmas6(rot_rad: float, trans_m: float) -> tuple[float, ...]:
@@ -134,8 +135,11 @@ class PoseGraph:
         self._removed += [self._isam_index.pop(i) for i in indices if i in self._isam_index]
 
     def _noise(self, spec: FactorSpec, robust_allowed: bool) -> gtsam.noiseModel.Base:
-        sig = np.asarray(spec.sigmas, dtype=np.float64)
-        base = gtsam.noiseModel.Diagonal.Sigmas(sig)
+        base: gtsam.noiseModel.Base
+        if spec.information is not None:
+            base = gtsam.noiseModel.Gaussian.Information(np.asarray(spec.information, dtype=np.float64))
+        else:
+            base = gtsam.noiseModel.Diagonal.Sigmas(np.asarray(spec.sigmas, dtype=np.float64))
         if not (spec.robust and robust_allowed) or self.kernel == RobustKernel.NONE:
             return base
         m: gtsam.noiseModel.mEstimator.Base

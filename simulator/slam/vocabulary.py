@@ -363,8 +363,13 @@ def orb_descriptors(gray: np.ndarray, n_features: int = 1000) -> tuple[np.ndarra
 
 
 def load_vocabulary(path: str | Path) -> Vocabulary:
-    """A trained tree (.npz) or a DBoW2 file (.yml, .yml.gz, .xml, .txt.gz ...), by extension."""
+    """A trained tree (.npz), DBoW2 text (.txt, ORBvoc.txt's layout) or a DBoW2 FileStorage file (.yml,
+    .yml.gz, .xml ...), by extension."""
     path = Path(path)
+    if path.suffix == ".txt":
+        from simulator.slam.vocabulary_text import read_dbow2_text
+
+        return read_dbow2_text(path)
     return Vocabulary.load(path) if path.suffix == ".npz" else load_dbow2(path)
 
 

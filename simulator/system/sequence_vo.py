@@ -107,19 +107,25 @@ def run_vo(
     max_frames: int | None = None,
     keep_keyframes: bool = False,
     agent_id: int = 0,
+    frame_indices: list[int] | None = None,
 ) -> VoResult:
-    """Track every associated frame of a sequence. `initial_pose` defaults to the sequence's `base_T_cam`
-    (camera.yaml of rendered data) or the identity. Timing covers `Frontend.track` only (not PNG reading)."""
+    """Track the associated frames of a sequence: all of them, the first `max_frames`, or exactly
+    `frame_indices` (in that order; e.g. every other frame for 15 Hz input, or the frames a real-time edge
+    processed). `initial_pose` defaults to the sequence's `base_T_cam` (camera.yaml of rendered data) or the
+    identity. Timing covers `Frontend.track` only (not PNG reading). `FrameRecord.index` is the position in
+    the tracked list."""
     config = config or FrontendConfig()
     seq = TumSequence(sequence_dir, intrinsics=intrinsics)
     frontend = frontend_for_sequence(seq, config, agent_id=agent_id, initial_pose=initial_pose)
-    n = len(seq) if max_frames is None else min(max_frames, len(seq))
+    if frame_indices is None:
+        frame_indices = list(range(len(seq) if max_frames is None else min(max_frames, len(seq))))
+    n = len(frame_indices)
     stamps = np.empty(n)
     poses = np.empty((n, 4, 4))
     records: list[FrameRecord] = []
     keyframes: list[Keyframe] = []
-    for i in range(n):
-        frame = seq[i]
+    for i, source_index in enumerate(frame_indices):
+        frame = seq[source_index]
         t0 = time.perf_counter()
         res: FrameResult = frontend.track(frame.rgb, frame.depth_m, frame.timestamp_s)
         ms = (time.perf_counter() - t0) * 1e3

@@ -11,7 +11,7 @@ A sequence directory holds
 
 Intrinsics: an explicit argument wins (with `distortion` as given, default none); else `camera.yaml`;
 else TUM's fr1 calibration and distortion for fr1 sequences (recognised by name or by the `rgb.txt`
-header), with TUM's published fr1 distortion and an estimated 20 ms rolling-shutter readout; else TUM's
+header), with TUM's published fr1 distortion and the Kinect's rolling-shutter readout (camera spec); else TUM's
 default 525/525/319.5/239.5 pinhole.
 
 RGB and depth images are paired exactly as TUM's `associate.py` does it: every (rgb, depth) pair whose
@@ -36,7 +36,7 @@ import numpy as np
 import yaml
 from scipy.spatial.transform import Rotation
 
-from simulator.camera import TUM_DEFAULT, TUM_FR1, CameraIntrinsics
+from simulator.camera import KINECT_V1_RGB_READOUT_S, TUM_DEFAULT, TUM_FR1, CameraIntrinsics
 from simulator.errors import DataError
 
 log = logging.getLogger(__name__)
@@ -44,9 +44,9 @@ log = logging.getLogger(__name__)
 MAX_DIFFERENCE_S = 0.02  # associate.py default
 # TUM's published fr1 RGB distortion (OpenCV k1 k2 p1 p2 k3); the images are not undistorted.
 TUM_FR1_DISTORTION = (0.262383, -0.953104, -0.005358, 0.002628, 1.163314)
-# Rolling-shutter readout (first to last row) of the Kinect v1 RGB camera of fr1 [s]. Not published by
-# TUM: estimated as the value that minimises the frontend's APE on fr1_rpy_100 (flat optimum 15-20 ms).
-TUM_FR1_ROLLING_SHUTTER_S = 0.02
+# Rolling-shutter readout (first to last row) of the Kinect v1 RGB camera of fr1 [s]: the camera's spec
+# (simulator.camera), not a value fitted to a sequence.
+TUM_FR1_ROLLING_SHUTTER_S = KINECT_V1_RGB_READOUT_S
 _CAMERA_KEYS = ("fx", "fy", "cx", "cy", "width", "height")
 
 

@@ -13,7 +13,9 @@ from simulator.slam.vocabulary import orb_descriptors, train_vocabulary
 from simulator.world.tum import TumSequence, read_tum_trajectory
 
 # TUM's odometry frame is the first camera frame (z forward), so the height band is opened wide.
-CFG = dict(min_time_gap_s=1.0, min_keyframe_gap=5, z_min_m=-5.0, z_max_m=5.0, resolution_m=0.05)
+# covisibility edges off: these tests count the pose graph's factors and inject odometry drift that the
+# edges (re-measured from the images) would undo; tests/slam/test_covisibility.py covers them
+CFG = dict(min_time_gap_s=1.0, min_keyframe_gap=5, z_min_m=-5.0, z_max_m=5.0, resolution_m=0.05, covisibility=False)
 
 
 @pytest.fixture(scope="module")

@@ -59,3 +59,22 @@ def test_rendered_ape_below_one_percent_of_path(rendered):
     path_length = float(np.sum(np.linalg.norm(np.diff(gt.positions_xyz, axis=0), axis=1)))
     assert path_length > 3.0
     assert rmse <= 0.01 * path_length, f"APE RMSE {rmse:.4f} m on a {path_length:.2f} m path"
+
+
+@pytest.mark.parametrize(("every", "rate_hz", "max_ratio"), [(1, 10.0, 0.6), (2, 5.0, 0.8)])
+def test_rendered_with_depth_noise_beats_the_naive_baseline(rendered, naive_pnp, every, rate_hz, max_ratio):
+    """Kinect-like depth noise (the world's default), 10 Hz and every other frame (5 Hz): the frontend's APE
+    <= 0.6x / 0.8x the naive frame-to-frame PnP's, and its per-frame RPE no worse."""
+    from simulator.slam.trajectory_eval import ape_rmse, read_groundtruth, rpe_rmse
+    from simulator.world.tum import TumSequence
+
+    seq = TumSequence(rendered)
+    frames = list(range(0, len(seq), every))
+    assert np.median(np.diff(seq.timestamps_s[frames])) == pytest.approx(1.0 / rate_hz)
+    vo = run_vo(rendered, FrontendConfig(), frame_indices=frames)
+    naive = naive_pnp(seq, frames, initial_pose=vo.poses[0])
+    gt = read_groundtruth(seq.groundtruth_path)
+    fe_ape, naive_ape = ape_rmse(gt, vo.timestamps_s, vo.poses), ape_rmse(gt, naive.timestamps_s, naive.poses)
+    assert vo.n_lost == 0
+    assert fe_ape <= max_ratio * naive_ape, f"frontend {fe_ape:.4f} m, naive {naive_ape:.4f} m"
+    assert rpe_rmse(gt, vo.timestamps_s, vo.poses) <= rpe_rmse(gt, naive.timestamps_s, naive.poses)
