@@ -42,18 +42,16 @@ RGBDSLAM_FR1_RPY_M = 0.0287  # Endres et al. 2012, whole fr1_rpy
 ORBSLAM2_FR1_DESK_M = 0.016  # Mur-Artal & Tardos 2017, Table 3, whole fr1_desk (RGB-D)
 
 
-def rendered_sequences() -> list[tuple[str, Path]]:
+def rendered_sequences(name: str) -> list[tuple[str, Path]]:
+    """Each agent's sequence of scenarios/NAME.yaml, recorded into the frame cache if missing."""
     from simulator.experiment.scenario import load_scenario
     from simulator.world.recording import record_world
 
-    out = []
-    for name in ("basic_2agents", "extended_2agents"):
-        path = PROJECT_ROOT / "scenarios" / f"{name}.yaml"
-        scenario = load_scenario(path)
-        assert scenario.world is not None
-        recorded = record_world(scenario.world, scenario.duration_s, scenario.seed, progress=False, scene_dir=path.parent)
-        out += [(f"{name}/agent{i}", r.path) for i, r in enumerate(recorded)]
-    return out
+    path = PROJECT_ROOT / "scenarios" / f"{name}.yaml"
+    scenario = load_scenario(path)
+    assert scenario.world is not None
+    recorded = record_world(scenario.world, scenario.duration_s, scenario.seed, progress=False, scene_dir=path.parent)
+    return [(f"{name}/agent{i}", r.path) for i, r in enumerate(recorded)]
 
 
 def peer_vocabulary(train_dirs: list[Path]) -> Path:
@@ -113,6 +111,7 @@ def _ratio(a: float | None, b: float | None) -> float | None:
 
 
 @pytest.mark.bench
+@pytest.mark.timeout(7200)  # rendering the extended scene on a loaded machine alone can take 20 minutes
 def test_bench_accuracy(tmp_path):
     try:
         import pyorbslam3  # noqa: F401
@@ -121,52 +120,64 @@ def test_bench_accuracy(tmp_path):
     except ImportError as exc:
         peer_block = f"blocked: pyorbslam3 not importable ({exc}); pip install -e '.[peer]'"
     real = [(p.name, p) for p in sorted((shared_data_dir() / "tum").iterdir()) if (p / "rgb.txt").is_file()]
-    rendered = rendered_sequences()
-    vocab = peer_vocabulary([p for name, p in rendered if name.startswith("basic")]) if peer_block is None else None
+    basic = rendered_sequences("basic_2agents")
+    vocab = peer_vocabulary([p for _, p in basic]) if peer_block is None else None
     voc = load_dbow2(shared_data_dir() / "vocabulary" / "small_voc.yml.gz")
     rows = []
-    for name, path in real + rendered:
-        seq = TumSequence(path)
-        gt = read_groundtruth(seq.groundtruth_path)
-        native_hz = 1.0 / float(np.median(np.diff(seq.timestamps_s)))
-        for every in ((1, 2, 3) if native_hz > 20 else (1, 2)):
-            frames = list(range(0, len(seq), every))
-            t0 = time.process_time()
-            vo = run_vo(path, FrontendConfig(), frame_indices=frames, keep_keyframes=True)
-            cpu_ms = (time.process_time() - t0) / len(frames) * 1e3
-            naive = naive_pnp_odometry(seq, frames, initial_pose=vo.poses[0])
-            row = {
-                "sequence": name, "rate_hz": round(native_hz / every, 1), "every": every, "frames": len(frames),
-                "edge_ape_m": ape_rmse(gt, vo.timestamps_s, vo.poses),
-                "edge_rpe_m": rpe_rmse(gt, vo.timestamps_s, vo.poses),
-                "naive_ape_m": ape_rmse(gt, naive.timestamps_s, naive.poses),
-                "naive_rpe_m": rpe_rmse(gt, naive.timestamps_s, naive.poses),
-                "edge_rpe_max_keyframes_m": rpe_max_on_keyframes(gt, vo)[0],
-                "edge_rpe_max_other_frames_m": rpe_max_on_keyframes(gt, vo)[1],
-                "edge_lost_frames": vo.n_lost, "keyframes": len(vo.keyframes),
-                "edge_median_track_ms": float(np.median(vo.track_ms)),
-                "edge_cpu_ms_per_frame_incl_png": cpu_ms,
-                "cloud_ape_m": cloud_ape(vo.keyframes, voc, gt, True) if len(vo.keyframes) >= 3 else None,
-                "cloud_no_covis_ape_m": cloud_ape(vo.keyframes, voc, gt, False) if len(vo.keyframes) >= 3 else None,
-            }
-            if peer_block is None:
-                assert vocab is not None
-                peer = orbslam3(path, every, vocab, tmp_path / f"{name.replace('/', '_')}_{every}.tum")
-                if isinstance(peer, str):
-                    row["orbslam3"] = peer
-                else:
-                    row["orbslam3_ape_m"] = ape_rmse(gt, peer[0], peer[1])
-                    row["orbslam3_rpe_m"] = rpe_rmse(gt, peer[0], peer[1])
-                    row["orbslam3_frames_tracked"] = len(peer[0])
-                    row["orbslam3_median_track_ms"] = peer[2]
+    for name, path in [*real, *basic]:
+        rows += _evaluate(name, path, voc, vocab, peer_block, tmp_path)
+    for name, path in rendered_sequences("extended_2agents"):  # rendered last, if not in the cache
+        rows += _evaluate(name, path, voc, vocab, peer_block, tmp_path)
+    _write(rows, vocab)
+
+
+def _evaluate(name: str, path: Path, voc, vocab: Path | None, peer_block: str | None, tmp_path: Path) -> list[dict]:
+    rows = []
+    seq = TumSequence(path)
+    gt = read_groundtruth(seq.groundtruth_path)
+    native_hz = 1.0 / float(np.median(np.diff(seq.timestamps_s)))
+    for every in ((1, 2, 3) if native_hz > 20 else (1, 2)):
+        frames = list(range(0, len(seq), every))
+        t0 = time.process_time()
+        vo = run_vo(path, FrontendConfig(), frame_indices=frames, keep_keyframes=True)
+        cpu_ms = (time.process_time() - t0) / len(frames) * 1e3
+        naive = naive_pnp_odometry(seq, frames, initial_pose=vo.poses[0])
+        row = {
+            "sequence": name, "rate_hz": round(native_hz / every, 1), "every": every, "frames": len(frames),
+            "edge_ape_m": ape_rmse(gt, vo.timestamps_s, vo.poses),
+            "edge_rpe_m": rpe_rmse(gt, vo.timestamps_s, vo.poses),
+            "naive_ape_m": ape_rmse(gt, naive.timestamps_s, naive.poses),
+            "naive_rpe_m": rpe_rmse(gt, naive.timestamps_s, naive.poses),
+            "edge_rpe_max_keyframes_m": rpe_max_on_keyframes(gt, vo)[0],
+            "edge_rpe_max_other_frames_m": rpe_max_on_keyframes(gt, vo)[1],
+            "edge_lost_frames": vo.n_lost, "keyframes": len(vo.keyframes),
+            "edge_median_track_ms": float(np.median(vo.track_ms)),
+            "edge_cpu_ms_per_frame_incl_png": cpu_ms,
+            "cloud_ape_m": cloud_ape(vo.keyframes, voc, gt, True) if len(vo.keyframes) >= 3 else None,
+            "cloud_no_covis_ape_m": cloud_ape(vo.keyframes, voc, gt, False) if len(vo.keyframes) >= 3 else None,
+        }
+        if peer_block is None:
+            assert vocab is not None
+            peer = orbslam3(path, every, vocab, tmp_path / f"{name.replace('/', '_')}_{every}.tum")
+            if isinstance(peer, str):
+                row["orbslam3"] = peer
             else:
-                row["orbslam3"] = peer_block
-            row["edge_over_naive_ape"] = _ratio(row["edge_ape_m"], row["naive_ape_m"])
-            row["naive_target"] = 0.6 if every == 1 else 0.8
-            row["edge_over_orbslam3_ape"] = _ratio(row["edge_ape_m"], row.get("orbslam3_ape_m"))
-            row["cloud_over_orbslam3_ape"] = _ratio(row["cloud_ape_m"], row.get("orbslam3_ape_m"))
-            rows.append(row)
-            print(_line(row), flush=True)
+                row["orbslam3_ape_m"] = ape_rmse(gt, peer[0], peer[1])
+                row["orbslam3_rpe_m"] = rpe_rmse(gt, peer[0], peer[1])
+                row["orbslam3_frames_tracked"] = len(peer[0])
+                row["orbslam3_median_track_ms"] = peer[2]
+        else:
+            row["orbslam3"] = peer_block
+        row["edge_over_naive_ape"] = _ratio(row["edge_ape_m"], row["naive_ape_m"])
+        row["naive_target"] = 0.6 if every == 1 else 0.8
+        row["edge_over_orbslam3_ape"] = _ratio(row["edge_ape_m"], row.get("orbslam3_ape_m"))
+        row["cloud_over_orbslam3_ape"] = _ratio(row["cloud_ape_m"], row.get("orbslam3_ape_m"))
+        rows.append(row)
+        print(_line(row), flush=True)
+    return rows
+
+
+def _write(rows: list[dict], vocab: Path | None) -> None:
     report = {
         "cpu_count": os.cpu_count(), "load_average_1min": os.getloadavg()[0],
         "published": {"rgbdslam_fr1_rpy_m": RGBDSLAM_FR1_RPY_M, "orbslam2_fr1_desk_m": ORBSLAM2_FR1_DESK_M},
