@@ -65,3 +65,34 @@ def test_fleet_link_only_round_trips_per_second(bench_report):
             "target_ratio": 50_000 / 1.5e6,
         },
     )
+
+
+SCALE_AGENTS = (1_000, 2_000, 4_000, 10_000)
+
+
+@pytest.mark.bench
+def test_fleet_cost_grows_linearly_in_agents(bench_report):
+    """The bench fleet's links and protocol for 10 simulated seconds (then the drain) at 1,000 to
+    10,000 agents: the cost should grow about as the agents (goal: ~10x from 1,000 to 10,000)."""
+    points = []
+    for agents in SCALE_AGENTS:
+        s = scenario_from_dict({**FLEET, "name": f"scale_{agents}", "agents": agents, "duration_s": 10})
+        cpu = time.process_time()
+        out = run_link_only(s)
+        points.append(
+            {
+                "agents": agents,
+                "keyframes": sum(a.uploader.generated for a in out.agents.values()),
+                "sim_end_s": out.end_s,
+                "wall_s": out.wall_time_s,
+                "cpu_s": time.process_time() - cpu,
+            }
+        )
+    bench_report(
+        "net_scale",
+        {
+            "points": points,
+            "cpu_ratio_10k_to_1k": points[-1]["cpu_s"] / points[0]["cpu_s"],
+            "target_ratio": 10.0,
+        },
+    )

@@ -1,39 +1,18 @@
-"""The layering of docs/architecture: dependencies point downwards only.
+"""The layering of the architecture guide, as import-linter contracts (pyproject.toml, also run by
+`make lint`): cli -> experiment -> system -> {net | slam | world, independent} -> leaf modules; slam and
+world know nothing of simulated time (no simpy); the experiment layer reads the system's outcome, not
+the network's internals. Run here too, so that CI (make test) holds the contracts. In a subprocess:
+import-linter reconfigures logging in the process it runs in."""
 
-cli -> experiment -> system -> {net, slam, world}; slam and world know nothing of simulated time
-(no simpy) nor of each other (both use the leaf simulator.camera), net knows nothing of SLAM.
-"""
+import subprocess
+import sys
 
-import ast
-from pathlib import Path
+from simulator.paths import PROJECT_ROOT
 
-import pytest
-
-PACKAGE = Path(__file__).resolve().parent.parent / "simulator"
-FORBIDDEN = {
-    "slam": ("simpy", "simulator.world", "simulator.net", "simulator.system", "simulator.experiment", "simulator.cli"),
-    "world": ("simpy", "simulator.slam", "simulator.net", "simulator.system", "simulator.experiment", "simulator.cli"),
-    "net": ("simulator.slam", "simulator.world", "simulator.system", "simulator.experiment", "simulator.cli"),
-    "system": ("simulator.experiment", "simulator.cli"),
-    "experiment": ("simulator.cli",),
-}
+LINT = "from importlinter.cli import lint_imports; raise SystemExit(lint_imports(config_filename={!r}, no_cache=True))"
 
 
-def imports_of(path: Path) -> set[str]:
-    names = set()
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.Import):
-            names.update(alias.name for alias in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module:
-            names.add(node.module)
-    return names
-
-
-@pytest.mark.parametrize("layer", sorted(FORBIDDEN))
-def test_layer_imports_only_downwards(layer):
-    bad = []
-    for path in sorted((PACKAGE / layer).rglob("*.py")):
-        for name in imports_of(path):
-            if any(name == f or name.startswith(f + ".") for f in FORBIDDEN[layer]):
-                bad.append(f"{path.relative_to(PACKAGE)} imports {name}")
-    assert not bad, "\n".join(bad)
+def test_import_contracts_are_kept():
+    config = str(PROJECT_ROOT / "pyproject.toml")
+    result = subprocess.run([sys.executable, "-c", LINT.format(config)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr

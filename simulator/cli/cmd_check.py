@@ -1,13 +1,15 @@
 """`slamsim check CHECKS.yaml [--out DIR]`: exit 1 on any violated bound or invariant."""
 
+from __future__ import annotations
+
 import argparse
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from rich.console import Console
-from rich.table import Table
+if TYPE_CHECKING:  # imported where used: the CLI starts without the simulation's modules
+    from rich.table import Table
 
-from simulator.experiment.checks import CheckReport, load_checks, run_checks
+    from simulator.experiment.checks import CheckReport
 
 
 def register(sub: Any) -> None:
@@ -18,6 +20,8 @@ def register(sub: Any) -> None:
 
 
 def report_table(report: CheckReport, title: str) -> Table:
+    from rich.table import Table
+
     table = Table(title=title)
     for column in ("check", "result", "max Q_t", "bound", "bound from", "M_edge max / budget [MB]",
                    "gen / acked / dropped / queued", "dup. inserted"):
@@ -33,6 +37,10 @@ def report_table(report: CheckReport, title: str) -> Table:
 
 
 def main(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from simulator.experiment.checks import load_checks, run_checks
+
     checks = load_checks(args.checks)
     console = Console(width=max(Console().width, 160))
     with console.status(f"running {len(checks)} checks"):

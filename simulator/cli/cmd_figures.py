@@ -1,20 +1,17 @@
 """`slamsim figures [RESULTS_DIR] [--run-sweeps [-j N] [--cluster ADDRESS] [--sweeps FILE ...]]`."""
 
+from __future__ import annotations
+
 import argparse
 import os
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from rich.console import Console
-from rich.status import Status
-from rich.table import Table
+if TYPE_CHECKING:  # imported where used: the CLI starts without matplotlib, pandas and Dask
+    from rich.status import Status
 
-from simulator.experiment.executors import PointOutcome
-from simulator.experiment.figures import make_figures
-from simulator.experiment.pipeline import default_sweep_files, run_all_sweeps
-from simulator.output_paths import check_results_root
-from simulator.paths import results_dir
+    from simulator.experiment.executors import PointOutcome
 
 
 def register(sub: Any) -> None:
@@ -39,6 +36,14 @@ def _status_counter(status: Status, label: str) -> Callable[[PointOutcome], None
 
 
 def main(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from simulator.experiment.figures import make_figures
+    from simulator.experiment.pipeline import default_sweep_files, run_all_sweeps
+    from simulator.output_paths import check_results_root
+    from simulator.paths import results_dir
+
     console = Console()
     root = args.results if args.results is not None else results_dir()
     check_results_root(root)  # before any sweep runs: never write into a folder slamsim did not make

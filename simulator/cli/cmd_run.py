@@ -1,15 +1,13 @@
 """`slamsim run SCENARIO.yaml [--out DIR] [--seed N]`."""
 
+from __future__ import annotations
+
 import argparse
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from rich.console import Console
-from rich.table import Table
-
-from simulator.experiment.runner import run_scenario
-from simulator.experiment.scenario import load_scenario
-from simulator.output_paths import Replace
+if TYPE_CHECKING:  # imported where used: --help starts without the simulation's modules
+    from rich.table import Table
 
 
 def register(sub: Any) -> None:
@@ -63,6 +61,8 @@ def _spread(values: list[Any], fmt: str | None = None) -> list[str]:
 
 def summary_table(metrics: dict[str, Any], title: str) -> Table:
     """Overall metrics, and per agent: one column each, or for a fleet their spread over agents."""
+    from rich.table import Table
+
     agents = list(metrics.get("agents", {}).values())
     spread = len(agents) > MAX_AGENT_COLUMNS
     table = Table(title=f"{title}, {len(agents)} agents" if spread else title)
@@ -88,6 +88,12 @@ def summary_table(metrics: dict[str, Any], title: str) -> Table:
 
 
 def main(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from simulator.experiment.runner import run_scenario
+    from simulator.experiment.scenario import load_scenario
+    from simulator.output_paths import Replace
+
     scenario = load_scenario(args.scenario, seed=args.seed)
     console = Console()
     with console.status(f"running {scenario.name}"):

@@ -1,16 +1,16 @@
 """`slamsim sweep SWEEP.yaml [-j N] [--cluster ADDRESS|local] [--out DIR]`."""
 
+from __future__ import annotations
+
 import argparse
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-from rich.table import Table
+if TYPE_CHECKING:  # imported where used: the CLI starts without pandas and Dask
+    from rich.table import Table
 
-from simulator.experiment.executors import PointOutcome
-from simulator.experiment.sweep import load_sweep
-from simulator.experiment.sweep_runner import SweepResult, run_sweep
+    from simulator.experiment.executors import PointOutcome
+    from simulator.experiment.sweep_runner import SweepResult
 
 
 def register(sub: Any) -> None:
@@ -24,6 +24,8 @@ def register(sub: Any) -> None:
 
 
 def result_table(result: SweepResult, axis_columns: list[str], title: str) -> Table:
+    from rich.table import Table
+
     frame = result.summary
     shown = [*axis_columns, "status", "keyframes_generated", "cloud_input_kf_ratio", "q_max"]
     shown += [c for c in ("ape_rmse_cloud_m",) if c in frame.columns]
@@ -42,6 +44,19 @@ def result_table(result: SweepResult, axis_columns: list[str], title: str) -> Ta
 
 
 def main(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    from simulator.experiment.sweep import load_sweep
+    from simulator.experiment.sweep_runner import run_sweep
+
     sweep = load_sweep(args.sweep)
     console = Console()
     counts = {"done": 0, "failed": 0}

@@ -4,12 +4,10 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from pydantic import ValidationError
-
-from simulator.errors import ConfigError
-from simulator.slam.frontend_config import FrontendConfig
-from simulator.system.sequence_vo import run_vo
+if TYPE_CHECKING:  # imported where used: the CLI starts without OpenCV
+    from simulator.slam.frontend_config import FrontendConfig
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -31,6 +29,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _config(args: argparse.Namespace) -> FrontendConfig:
+    from pydantic import ValidationError
+
+    from simulator.errors import ConfigError
+    from simulator.slam.frontend_config import FrontendConfig
+
     overrides = {
         "n_features": args.n_features,
         "window_keyframes": args.window,
@@ -46,6 +49,8 @@ def _config(args: argparse.Namespace) -> FrontendConfig:
 
 
 def run(args: argparse.Namespace) -> int:
+    from simulator.system.sequence_vo import run_vo
+
     result = run_vo(args.sequence_dir, _config(args), max_frames=args.max_frames)
     kf_path = result.write(args.out)
     s = result.summary()

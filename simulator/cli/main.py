@@ -1,5 +1,9 @@
 """`slamsim` entry point. Each subcommand lives in `simulator/cli/cmd_<name>.py` with
-`register(subparsers)`; the library does the work, this layer only parses and reports."""
+`register(subparsers)`; the library does the work, this layer only parses and reports.
+
+A command module imports only what its parser needs at the top; the library (OpenCV, GTSAM, pybullet,
+Dask, matplotlib, pandas ...) is imported in its handler, so that `--help` and a link-only run start
+in a fraction of a second (tests/test_startup.py)."""
 
 import argparse
 import importlib
@@ -17,14 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     sub = parser.add_subparsers(dest="command", required=True)
     for name in SUBCOMMANDS:
-        module_name = f"simulator.cli.cmd_{name}"
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as exc:
-            if exc.name != module_name:
-                raise
-            continue  # subcommand not built yet
-        module.register(sub)
+        importlib.import_module(f"simulator.cli.cmd_{name}").register(sub)  # a missing one is an error
     return parser
 
 

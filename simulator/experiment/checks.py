@@ -33,8 +33,8 @@ from simulator.config_types import PositiveInt, StrictModel
 from simulator.errors import ConfigError
 from simulator.experiment.runner import run_scenario
 from simulator.experiment.scenario import Scenario, SourceKind, load_scenario, read_yaml_mapping
-from simulator.net.config import GilbertElliottLoss, LinkConfig, NoLoss, TimeoutMode
 from simulator.output_paths import Replace
+from simulator.system.config import GilbertElliottLoss, LinkConfig, NoLoss, TimeoutMode
 
 log = logging.getLogger(__name__)
 BYTES_PER_MB = 1_000_000

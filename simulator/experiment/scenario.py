@@ -14,15 +14,17 @@ from simulator.config_errors import validated
 from simulator.config_types import DurationS, NonNegativeDurationS, Seed, StrictModel, in_range
 from simulator.errors import ConfigError
 from simulator.input_files import read_yaml_mapping
-from simulator.net.config import LinkConfig, NetworkConfig, ProtocolConfig
 from simulator.slam.backend_config import BackendConfig
 from simulator.slam.frontend_config import FrontendConfig
 from simulator.system.config import (
     CloudConfig,
     EdgeConfig,
+    LinkConfig,
     MemoryConfig,
     Mode,
+    NetworkConfig,
     OutputConfig,
+    ProtocolConfig,
     SourceKind,
     SyntheticSourceConfig,
     Timing,

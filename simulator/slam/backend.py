@@ -401,8 +401,10 @@ class CloudBackend:
         return total
 
     def agent_grid(self, agent_id: int) -> OccupancyGrid:
-        """The agent's log-odds grid (global frame once anchored, else its own odometry frame)."""
-        return self._grid(agent_id)
+        """The agent's log-odds grid (global frame once anchored, else its own odometry frame); an empty
+        grid, not kept, for an agent with none yet (a query creates nothing)."""
+        grid = self._grids.get(agent_id)
+        return grid if grid is not None else OccupancyGrid(self.config.resolution_m, self.model)
 
     def fused_grid(self) -> FusedMap:
         """Algorithm 1 over the grids of the agents anchored in the global frame."""
@@ -455,7 +457,7 @@ class CloudBackend:
 
     def agent_map(self, agent_id: int) -> FusedMap:
         """One agent's grid as probabilities over its observed box (same form as `fused_grid`)."""
-        grid = self._grid(agent_id)
+        grid = self.agent_grid(agent_id)
         box = grid.observed_bounds()
         res = self.config.resolution_m
         if box is None:

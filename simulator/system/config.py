@@ -16,7 +16,17 @@ from simulator.config_types import (
     StrictModel,
     in_range,
 )
-from simulator.net.config import NetworkConfig, ProtocolConfig
+
+# The network's config models are part of the system's spec (SystemSpec.link, .protocol): the layers
+# above take them from here, and so depend on the system layer only (pyproject.toml's import contracts).
+from simulator.net.config import (  # noqa: F401  (re-exported)
+    GilbertElliottLoss,
+    LinkConfig,
+    NetworkConfig,
+    NoLoss,
+    ProtocolConfig,
+    TimeoutMode,
+)
 from simulator.slam.backend_config import BackendConfig
 from simulator.slam.frontend_config import FrontendConfig
 from simulator.world.config import WorldConfig

@@ -41,30 +41,30 @@ def run_link_only(spec: SystemSpec, base_dir: Path | None = None, work_dir: Path
     (a link-only run leaves no files of its own); it is there so both runners take the same arguments."""
     del work_dir
     started = time.perf_counter()
-    env = simpy.Environment()
-    duration_s = spec.duration_s
-    horizon = duration_s + spec.drain_s
-    memory = spec.memory
-    window_bytes = int(memory.window_keyframes * memory.window_keyframe_kb * 1000)
-    memories = {a: EdgeMemory(int(memory.base_mb * BYTES_PER_MB), window_bytes) for a in range(spec.agents)}
-    fabric = NetworkFabric(
-        env,
-        spec.agents,
-        spec.link,
-        spec.protocol,
-        spec.seed,
-        horizon,
-        memories,
-        ack_delay_s=spec.cloud.ack_delay_ms / 1000.0,
-        base_dir=base_dir,
-        run_reaches_s=duration_s,  # the run ends once drained, never before the sources stop
-    )
-    for agent, uploader in fabric.uploaders.items():
-        rng = component_rng(spec.seed, "source", agent)
-        SyntheticSource(env, spec.synthetic, uploader, rng, duration_s)
-    env.process(fabric.sample_links(spec.output.timeseries_interval_s))
-    done = env.process(fabric.drained(duration_s, horizon))
-    with cyclic_gc_paused():
+    with cyclic_gc_paused():  # from the start: building 10,000 agents' links would trigger full collections
+        env = simpy.Environment()
+        duration_s = spec.duration_s
+        horizon = duration_s + spec.drain_s
+        memory = spec.memory
+        window_bytes = int(memory.window_keyframes * memory.window_keyframe_kb * 1000)
+        memories = {a: EdgeMemory(int(memory.base_mb * BYTES_PER_MB), window_bytes) for a in range(spec.agents)}
+        fabric = NetworkFabric(
+            env,
+            spec.agents,
+            spec.link,
+            spec.protocol,
+            spec.seed,
+            horizon,
+            memories,
+            ack_delay_s=spec.cloud.ack_delay_ms / 1000.0,
+            base_dir=base_dir,
+            run_reaches_s=duration_s,  # the run ends once drained, never before the sources stop
+        )
+        for agent, uploader in fabric.uploaders.items():
+            rng = component_rng(spec.seed, "source", agent)
+            SyntheticSource(env, spec.synthetic, uploader, rng, duration_s)
+        env.process(fabric.sample_links(spec.output.timeseries_interval_s))
+        done = env.process(fabric.drained(duration_s, horizon))
         env.run(until=done)
         agents = fabric.agent_outcomes()
     uplinks, downlinks = fabric.link_outcomes(env.now)

@@ -28,6 +28,12 @@ def _median_or_none(values: list[float | None]) -> float | None:
     return float(np.median(present)) if present else None
 
 
+def edge_frame_counts(tracked: np.ndarray, frames_done: int) -> dict[str, int]:
+    """Of the first `frames_done` frames (those the edge processed), how many got a tracked pose."""
+    lost = int(np.count_nonzero(~tracked[:frames_done]))
+    return {"frames_processed_by_edge": frames_done, "frames_tracked_by_edge": frames_done - lost, "frames_lost": lost}
+
+
 def write_outputs(
     run: "SlamRun", dirs: list[Path], work_dir: Path | None, end_s: float
 ) -> tuple[dict[int, dict[str, Any]], dict[str, Any]]:
@@ -49,8 +55,7 @@ def write_outputs(
         gt_path = TumSequence(directory).groundtruth_path
         metrics: dict[str, Any] = {
             "frames": int(replay.n_frames),
-            "frames_tracked_by_edge": n,
-            "frames_lost": int(np.count_nonzero(~replay.tracked[:n])),
+            **edge_frame_counts(replay.tracked, n),
             "keyframes_processed": int(host.processed[a]),
             "anchored_in_global_frame": host.backend.agent_frame_anchored(a),
             "tracking_ms_median": _stats_ms(agent_run.tracking_s)["median"],

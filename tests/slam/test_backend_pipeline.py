@@ -226,3 +226,13 @@ def test_same_input_same_result_and_memory_accounting(frames, voc):
     heavy = run(True)
     rgbd = sum(k[3].nbytes + k[4].nbytes for i, k in frames.items() if i in subset)
     assert heavy.memory_bytes() - a.memory_bytes() == rgbd
+
+
+def test_querying_an_agents_grid_creates_nothing(voc):
+    """agent_grid / agent_map are queries: an agent without keyframes gets an empty grid that the
+    backend does not keep (its memory, and so M_edge in local mode, does not grow)."""
+    be = CloudBackend(BackendConfig(**CFG), voc)
+    before = be.memory_bytes()
+    assert not be.agent_grid(3).observed.any() and be.agent_map(3).prob.size == 0
+    assert be.memory_bytes() == before
+    assert be.agent_grid(3) is not be.agent_grid(3)  # nothing was stored

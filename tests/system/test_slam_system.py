@@ -81,6 +81,9 @@ def test_local_mode_backend_takes_cores_from_tracking(tmp_path):
     )
     assert local.metrics["agents"]["0"]["tracking_ms_mean"] > alone_mean + 1e-6  # overlapping jobs shared the core
     assert two_cores.metrics["agents"]["0"]["tracking_ms_mean"] == pytest.approx(alone_mean)
+    # one device: no link delay in either direction, so a keyframe is acknowledged when it is inserted
+    agent = local.metrics["agents"]["0"]
+    assert agent["upload_latency_s"] == agent["insert_latency_s"] and agent["upload_latency_s"]["max"] is not None
 
 
 def test_lossy_link_still_delivers_every_keyframe_once(tmp_path):
