@@ -12,7 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from simulator.camera import CameraIntrinsics
+from simulator.slam.frontend_config import FrontendConfig
 from simulator.slam.keyframe import Keyframe
+from simulator.slam.measurements import DepthSampler
 from simulator.slam.vocabulary import BowVector
 
 logger = logging.getLogger(__name__)
@@ -55,17 +57,22 @@ class KeyframeRecord:
         return int(sum(a.nbytes for a in arrays)) + 128
 
 
+_EDGE_TEST = FrontendConfig()  # the frontend's depth-discontinuity test (depth_patch_*), as the edge applies it
+
+
 def keypoint_points(kf: Keyframe, min_depth_m: float, max_depth_m: float) -> np.ndarray:
-    """3D camera-frame point of each keypoint from the depth image (nearest pixel), NaN if invalid."""
+    """3D camera-frame point of each keypoint from the depth image (nearest pixel), NaN if invalid or on a
+    depth discontinuity (the frontend's `DepthSampler`: a mixed depth at an occluding edge would place the
+    point between foreground and background; the covisibility edges' error grew by half with them)."""
     uv = np.asarray(kf.keypoints_uv, dtype=np.float64).reshape(-1, 2)
     out = np.full((len(uv), 3), np.nan, dtype=np.float32)
     if len(uv) == 0:
         return out
-    h, w = kf.depth_m.shape
-    u = np.clip(np.rint(uv[:, 0]).astype(int), 0, w - 1)
-    v = np.clip(np.rint(uv[:, 1]).astype(int), 0, h - 1)
-    z = kf.depth_m[v, u].astype(np.float64)
-    ok = np.isfinite(z) & (z > min_depth_m) & (z < max_depth_m)
+    sampler = DepthSampler(
+        min_depth_m, max_depth_m, _EDGE_TEST.depth_patch_radius_px, _EDGE_TEST.depth_patch_max_inv_residual
+    )
+    z = sampler.sample(uv, kf.depth_m)
+    ok = z > 0
     out[ok] = kf.intrinsics.backproject(uv[ok], z[ok]).astype(np.float32)
     return out
 

@@ -78,3 +78,26 @@ def test_rendered_with_depth_noise_beats_the_naive_baseline(rendered, naive_pnp,
     assert vo.n_lost == 0
     assert fe_ape <= max_ratio * naive_ape, f"frontend {fe_ape:.4f} m, naive {naive_ape:.4f} m"
     assert rpe_rmse(gt, vo.timestamps_s, vo.poses) <= rpe_rmse(gt, naive.timestamps_s, naive.poses)
+
+
+def test_cloud_on_the_rendered_run(rendered, shared_data):
+    """The cloud's keyframe trajectory (covisibility edges, every keyframe delivered): within 1 % of the path
+    and not worse than the edge's keyframe poses by more than 10 %."""
+    from simulator.slam.backend import CloudBackend
+    from simulator.slam.backend_config import BackendConfig
+    from simulator.slam.trajectory_eval import ape_rmse, read_groundtruth
+    from simulator.slam.vocabulary import load_dbow2
+
+    vo = run_vo(rendered, FrontendConfig(), keep_keyframes=True)
+    gt = read_groundtruth(rendered / "groundtruth.txt")
+    backend = CloudBackend(BackendConfig(), load_dbow2(shared_data / "vocabulary" / "small_voc.yml.gz"))
+    edges = sum(backend.process(kf).work.covis_edges for kf in vo.keyframes)
+    poses = backend.optimized_poses(0)
+    seqs = sorted(poses)
+    cloud = ape_rmse(gt, np.array([poses[s][0] for s in seqs]), np.array([poses[s][1] for s in seqs]))
+    edge = ape_rmse(gt, np.array([k.timestamp_s for k in vo.keyframes]), np.array([k.pose_world_cam for k in vo.keyframes]))
+    path_length = float(np.sum(np.linalg.norm(np.diff(gt.positions_xyz, axis=0), axis=1)))
+    print(f"cloud {cloud:.4f} m, edge at keyframes {edge:.4f} m, {edges} covisibility edges, path {path_length:.2f} m")
+    assert edges >= len(vo.keyframes) - 1
+    assert cloud <= 0.01 * path_length
+    assert cloud <= 1.1 * edge
