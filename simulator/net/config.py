@@ -19,7 +19,8 @@ from simulator.config_types import (
 
 # Link capacity: 1 kbit/s to 1 Tbit/s (beyond, a keyframe's serialization time underflows the
 # float64 clock or a slow link's overflows any run).
-BandwidthMbps = Annotated[float, in_range(0.001, 1e6, unit="Mbit/s")]
+MIN_BANDWIDTH_MBPS, MAX_BANDWIDTH_MBPS = 0.001, 1e6
+BandwidthMbps = Annotated[float, in_range(MIN_BANDWIDTH_MBPS, MAX_BANDWIDTH_MBPS, unit="Mbit/s")]
 # A retransmission timeout may be as long as any run ("never time out" in a test is 1e7 ms).
 TimeoutMs = Annotated[float, in_range(0, MAX_DURATION_S * 1000, low_open=True, unit="ms")]
 OutageTimeS = Annotated[float, in_range(0, MAX_DURATION_S, unit="s")]

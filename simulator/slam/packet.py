@@ -34,13 +34,15 @@ At 640x480 with float32 depth the raw packet is 24 + 208 + 921,600 + 1,228,800 +
 2.19 MB with N = 1000 features). `decode_keyframe` rejects, with a `PacketError` naming the problem,
 packets that are truncated or have trailing bytes, a wrong magic, version, flags or header length, a
 CRC mismatch, a declared size above `max_decoded_bytes`, a payload size that disagrees with the header,
-or a payload that does not decompress to exactly the declared size. Decompression is bounded (it never
-produces more than raw_payload_len + 1 bytes), so a decompression bomb is refused without being expanded.
+a payload that does not decompress to exactly the declared size, data after the compressed stream (for
+every codec: a second frame, garbage or padding), and header values a CRC does not vouch for: NaN or
+infinite timestamps, intrinsics or pose entries, intrinsics of another image size, a pose that is not
+rigid. Input that is not bytes is a PacketError too. Decompression is bounded (it never produces more
+than raw_payload_len + 1 bytes), so a decompression bomb is refused without being expanded.
 """
 
 from __future__ import annotations
 
-import io
 import struct
 import zlib
 from dataclasses import dataclass
@@ -63,6 +65,7 @@ HEADER_LEN = HEADER_STRUCT.size  # 208
 DEFAULT_MAX_DECODED_BYTES = 64 * 1024 * 1024
 MAX_IMAGE_SIDE = 16384
 MAX_KEYPOINTS = 1_000_000
+POSE_TOLERANCE = 1e-6  # of R R^T - I and of the last row (real poses are within 1e-12)
 
 CODEC_IDS = {Codec.none: 0, Codec.zlib: 1, Codec.zstd: 2, Codec.lz4: 3}
 CODEC_BY_ID = {v: k for k, v in CODEC_IDS.items()}
@@ -130,8 +133,14 @@ def _decompress(payload: bytes, codec: Codec, raw_len: int) -> bytes:
             out = d.decompress(payload, raw_len + 1)
             complete = d.eof and not d.unused_data
         elif codec is Codec.zstd:
-            reader = zstandard.ZstdDecompressor().stream_reader(io.BytesIO(payload), read_across_frames=False)
-            out = reader.read(raw_len + 1)
+            declared = zstandard.get_frame_parameters(payload).content_size
+            if declared != zstandard.CONTENTSIZE_UNKNOWN and declared > raw_len:
+                raise PacketError(f"zstd frame declares {declared} bytes, beyond the header's {raw_len} "
+                                  "(decompression bomb?)")
+            if declared != zstandard.CONTENTSIZE_UNKNOWN and declared < raw_len:
+                raise PacketError(f"zstd frame declares {declared} bytes, header declares {raw_len} (truncated stream)")
+            # one frame, exactly: a second frame, garbage or padding after it is an error
+            out = zstandard.ZstdDecompressor().decompress(payload, max_output_size=raw_len, allow_extra_data=False)
             complete = True
         else:
             d4 = lz4.frame.LZ4FrameDecompressor()
@@ -204,8 +213,26 @@ def packet_info(data: bytes) -> PacketInfo:
     return PacketInfo(VERSION, codec, depth_encoding, PRELUDE_LEN + HEADER_LEN + raw_len, len(data))
 
 
+def _check_header_values(h: int, w: int, iw: int, ih: int, floats: tuple[float, ...], pose: np.ndarray) -> None:
+    """Values a valid CRC does not vouch for: finite numbers, intrinsics of this image, a rigid pose."""
+    t, fx, fy, _cx, _cy, depth_factor = floats
+    if not all(np.isfinite(floats)) or not np.isfinite(pose).all():
+        raise PacketError(f"header holds a non-finite value (timestamp {t}, intrinsics {floats[1:]}, or the pose)")
+    if (iw, ih) != (w, h):
+        raise PacketError(f"intrinsics are for a {iw}x{ih} image, the packet carries {w}x{h}")
+    if not (fx > 0 and fy > 0 and depth_factor > 0):
+        raise PacketError(f"implausible intrinsics: fx {fx}, fy {fy}, depth_factor {depth_factor} (must be > 0)")
+    rotation = pose[:3, :3]
+    if np.abs(pose[3] - (0.0, 0.0, 0.0, 1.0)).max() > POSE_TOLERANCE or (
+        np.abs(rotation @ rotation.T - np.eye(3)).max() > POSE_TOLERANCE
+    ):
+        raise PacketError("the pose is not a rigid transform (rotation not orthonormal or last row not 0 0 0 1)")
+
+
 def decode_keyframe(data: bytes, max_decoded_bytes: int = DEFAULT_MAX_DECODED_BYTES) -> Keyframe:
     """Parse, verify and decompress one packet; raises PacketError on any defect (see module docstring)."""
+    if not isinstance(data, bytes | bytearray | memoryview):
+        raise PacketError(f"a packet must be bytes, got {type(data).__name__}")
     data = bytes(data)
     codec, depth_encoding, payload_len, raw_len, crc = _parse_prelude(data)
     expected = PRELUDE_LEN + HEADER_LEN + payload_len
@@ -226,6 +253,7 @@ def decode_keyframe(data: bytes, max_decoded_bytes: int = DEFAULT_MAX_DECODED_BY
     pose = np.array(fields[14:], dtype=np.float64).reshape(4, 4)
     if not (0 < h <= MAX_IMAGE_SIDE and 0 < w <= MAX_IMAGE_SIDE) or n > MAX_KEYPOINTS:
         raise PacketError(f"implausible header: image {h}x{w}, {n} keypoints")
+    _check_header_values(h, w, iw, ih, (t, fx, fy, cx, cy, depth_factor), pose)
     want = payload_size(h, w, n, depth_encoding)
     if raw_len != want:
         raise PacketError(f"payload size {raw_len} does not match the header ({h}x{w} image, {n} keypoints: {want})")

@@ -259,3 +259,75 @@ def test_rejects_garbage_zstd_and_lz4_payloads(codec, flags):
     want = raw_size(kf) - PRELUDE_LEN - HEADER_LEN
     with pytest.raises(PacketError, match=f"corrupt {codec} payload|truncated stream"):
         decode_keyframe(_forge(kf, b"\x00garbage" * 10, want, flags))
+
+
+def _compress(codec: str, raw: bytes) -> bytes:
+    import lz4.frame
+    import zstandard
+
+    return {"zlib": lambda: zlib.compress(raw, 6), "zstd": lambda: zstandard.ZstdCompressor(level=3).compress(raw),
+            "lz4": lambda: lz4.frame.compress(raw)}[codec]()
+
+
+@pytest.mark.parametrize("codec", ["zlib", "zstd", "lz4"])
+@pytest.mark.parametrize("trailer", ["second frame", "garbage", "zero padding"])
+def test_rejects_data_after_the_compressed_stream_for_every_codec(codec, trailer):
+    """Under a valid CRC: issue 18 found zstd accepted a second frame, garbage or padding after its frame."""
+    kf = make_keyframe(8, 8, 1)
+    good = encode_keyframe(kf, codec="none")
+    raw = good[PRELUDE_LEN + HEADER_LEN :]
+    stream = _compress(codec, raw)
+    extra = {"second frame": _compress(codec, raw), "garbage": b"\x13garbage!", "zero padding": bytes(16)}[trailer]
+    flags = {"zlib": 1, "zstd": 2, "lz4": 3}[codec]
+    assert_same(kf, decode_keyframe(_forge(kf, stream, len(raw), flags)))  # the stream alone is fine
+    with pytest.raises(PacketError, match=r"unused data|truncated stream|corrupt"):
+        decode_keyframe(_forge(kf, stream + extra, len(raw), flags))
+
+
+def test_zstd_frames_without_a_content_size_are_bounded():
+    import zstandard
+
+    kf = make_keyframe(8, 8, 1)
+    raw = encode_keyframe(kf, codec="none")[PRELUDE_LEN + HEADER_LEN :]
+    plain = zstandard.ZstdCompressor(level=3, write_content_size=False)
+    assert_same(kf, decode_keyframe(_forge(kf, plain.compress(raw), len(raw), 2)))
+    with pytest.raises(PacketError, match="corrupt zstd payload"):
+        decode_keyframe(_forge(kf, plain.compress(bytes(50_000_000)), len(raw), 2))
+
+
+@pytest.mark.parametrize("value", [None, "SKFP", 5, [1, 2, 3], np.zeros(300, np.uint8), 1.5])
+def test_input_that_is_not_bytes_is_a_packet_error(value):
+    with pytest.raises(PacketError, match=r"a packet must be bytes, got "):
+        decode_keyframe(value)
+
+
+def _header_with(kf: Keyframe, **changes: float) -> tuple[Keyframe, bytes]:
+    """Re-encode `kf` with header values changed (bypassing the encoder's own checks)."""
+    from simulator.slam.packet import HEADER_STRUCT
+
+    good = encode_keyframe(kf, codec="none")
+    fields = list(HEADER_STRUCT.unpack(good[PRELUDE_LEN : PRELUDE_LEN + HEADER_LEN]))
+    names = ["agent", "seq", "segment", "n", "h", "w", "iw", "ih", "t", "fx", "fy", "cx", "cy", "depth_factor"]
+    for name, value in changes.items():
+        if name.startswith("pose"):
+            fields[14 + int(name[4:])] = value
+        else:
+            fields[names.index(name)] = value
+    return kf, _forge(kf, good[PRELUDE_LEN + HEADER_LEN :], len(good) - PRELUDE_LEN - HEADER_LEN, 0,
+                      HEADER_STRUCT.pack(*fields))
+
+
+@pytest.mark.parametrize(("changes", "message"), [
+    ({"t": float("nan")}, "non-finite value"), ({"t": float("inf")}, "non-finite value"),
+    ({"fx": float("inf")}, "non-finite value"), ({"cy": float("nan")}, "non-finite value"),
+    ({"depth_factor": float("-inf")}, "non-finite value"), ({"pose3": float("nan")}, "non-finite value"),
+    ({"pose0": float("inf")}, "non-finite value"),
+    ({"iw": 640}, r"intrinsics are for a 640x8 image, the packet carries 8x8"),
+    ({"ih": 9}, r"intrinsics are for a 8x9 image"),
+    ({"fx": 0.0}, r"implausible intrinsics: fx 0.0"), ({"depth_factor": -1.0}, r"implausible intrinsics"),
+    ({"pose0": 2.0}, r"not a rigid transform"), ({"pose15": 0.5}, r"not a rigid transform"),
+])
+def test_rejects_header_values_a_crc_does_not_vouch_for(changes, message):
+    kf, packet = _header_with(make_keyframe(8, 8, 1), **changes)
+    with pytest.raises(PacketError, match=message):
+        decode_keyframe(packet)
