@@ -1,13 +1,18 @@
-"""`slamsim run SCENARIO.yaml [--out DIR] [--seed N]`."""
+"""`slamsim run SCENARIO.yaml [--out DIR] [--seed N] [--force] [--allow-large]`."""
 
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # imported where used: --help starts without the simulation's modules
+    from rich.console import Console
+    from rich.progress import Progress
     from rich.table import Table
+
+PROGRESS_AFTER_S = 2.0  # a link-only run still going after this long gets a progress bar with ETA
 
 
 def register(sub: Any) -> None:
@@ -16,6 +21,8 @@ def register(sub: Any) -> None:
     parser.add_argument("--out", type=Path, default=None, help="run folder (default results/runs/<name>-<hash>)")
     parser.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     parser.add_argument("--force", action="store_true", help="replace an existing run folder at --out")
+    parser.add_argument("--allow-large", action="store_true",
+                        help="run even when the pre-flight estimate is above its limits (8 GB, 1e9 events)")
     parser.set_defaults(handler=main)
 
 
@@ -87,18 +94,65 @@ def summary_table(metrics: dict[str, Any], title: str) -> Table:
     return table
 
 
+class SimTimeProgress:
+    """The `progress(now_s, horizon_s)` hook of a link-only run: a bar of simulated time with the
+    wall time left, shown once the run has lasted PROGRESS_AFTER_S (short runs stay quiet)."""
+
+    def __init__(self, console: Console, name: str) -> None:
+        self.console, self.name = console, name
+        self.started = time.perf_counter()
+        self.bar: Progress | None = None
+        self.task: Any = None
+
+    def __call__(self, now_s: float, horizon_s: float) -> None:
+        if self.bar is None:
+            if time.perf_counter() - self.started < PROGRESS_AFTER_S:
+                return
+            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+            self.bar = Progress(
+                TextColumn(f"[bold]{self.name}"), BarColumn(),
+                TextColumn("{task.completed:,.0f} / {task.total:,.0f} simulated s"), TimeElapsedColumn(),
+                TextColumn("left"), TimeRemainingColumn(), console=self.console, transient=True,
+            )
+            self.bar.start()
+            self.task = self.bar.add_task("simulated", total=horizon_s)
+        self.bar.update(self.task, completed=now_s)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+
+
 def main(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from simulator.experiment.runner import run_scenario
-    from simulator.experiment.scenario import load_scenario
+    from simulator.experiment.preflight import check_run_size
+    from simulator.experiment.runner import default_run_dir, run_scenario
+    from simulator.experiment.scenario import SourceKind, load_scenario
+    from simulator.interrupts import Interrupted, signal_of
     from simulator.output_paths import Replace
 
     scenario = load_scenario(args.scenario, seed=args.seed)
+    check_run_size(scenario, args.scenario, allow_large=args.allow_large)
     console = Console()
-    with console.status(f"running {scenario.name}"):
-        replace = Replace.RUN_FOLDER if args.force else Replace.NOTHING
-        result = run_scenario(scenario, out_dir=args.out, base_dir=args.scenario.parent, replace=replace)
+    replace = Replace.RUN_FOLDER if args.force else Replace.NOTHING
+    try:
+        if scenario.source is SourceKind.SYNTHETIC:
+            progress = SimTimeProgress(console, scenario.name)
+            try:
+                result = run_scenario(
+                    scenario, out_dir=args.out, base_dir=args.scenario.parent, replace=replace, progress=progress
+                )
+            finally:
+                progress.close()
+        else:
+            with console.status(f"running {scenario.name}"):
+                result = run_scenario(scenario, out_dir=args.out, base_dir=args.scenario.parent, replace=replace)
+    except KeyboardInterrupt as exc:  # the partial folder is gone; what was at --out is untouched
+        out = args.out if args.out is not None else default_run_dir(scenario)
+        raise Interrupted(f"run {scenario.name} stopped; nothing was written ({out} is as it was)",
+                          signal_of(exc)) from None
     status = result.status if result.failure_cause is None else f"{result.status}: {result.failure_cause}"
     console.print(summary_table(result.metrics, f"{scenario.name} (seed {scenario.seed}) - {status}"))
     console.print(f"run folder: {result.run_dir}")

@@ -20,6 +20,8 @@ def register(sub: Any) -> None:
     parser.add_argument("--cluster", default=None, metavar="ADDRESS",
                         help="Dask scheduler address (tcp://host:8786), or 'local' for a LocalCluster of -j workers")
     parser.add_argument("--out", type=Path, default=None, help="sweep folder (default results/runs/sweeps/<name>)")
+    parser.add_argument("--allow-large", action="store_true",
+                        help="run points whose pre-flight estimate is above its limits (8 GB, 1e9 events)")
     parser.set_defaults(handler=main)
 
 
@@ -57,7 +59,7 @@ def main(args: argparse.Namespace) -> int:
     from simulator.experiment.sweep import load_sweep
     from simulator.experiment.sweep_runner import run_sweep
 
-    sweep = load_sweep(args.sweep)
+    sweep = load_sweep(args.sweep, allow_large=args.allow_large)
     console = Console()
     counts = {"done": 0, "failed": 0}
     with Progress(

@@ -12,6 +12,7 @@ import sys
 from collections.abc import Sequence
 
 from simulator.errors import SlamsimError
+from simulator.interrupts import Interrupted, terminate_like_interrupt
 
 SUBCOMMANDS = ["run", "record", "vo", "vocab", "calibrate", "sweep", "figures", "check"]
 
@@ -26,16 +27,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=logging.DEBUG if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
-    )
-    try:
-        return int(args.handler(args) or 0)
+    command = "slamsim"
+    try:  # from the first import on: Ctrl-C during start-up is one line too, and SIGTERM unwinds like it
+        with terminate_like_interrupt():
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            command = f"slamsim {args.command}"
+            logging.basicConfig(
+                level=logging.DEBUG if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
+            )
+            return int(args.handler(args) or 0)
     except SlamsimError as exc:
-        print(f"slamsim {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{command}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("slamsim: interrupted", file=sys.stderr)
-        return 130
+    except OSError as exc:  # a read-only, full or missing place: the path and the reason, no traceback
+        from simulator.input_files import os_error_message
+
+        logging.getLogger(__name__).debug("OS error", exc_info=True)
+        print(f"{command}: error: {os_error_message(exc)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt as exc:
+        report = exc.report if isinstance(exc, Interrupted) else ""
+        print(f"{command}: interrupted" + (f": {report}" if report else ""), file=sys.stderr)
+        return exc.exit_code if isinstance(exc, Interrupted) else 130

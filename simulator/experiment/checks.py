@@ -29,10 +29,11 @@ from typing import Any
 from pydantic import Field
 
 from simulator.config_errors import validated
-from simulator.config_types import PositiveInt, StrictModel
+from simulator.config_types import PositiveInt, Seed, StrictModel
 from simulator.errors import ConfigError
+from simulator.experiment.preflight import check_run_size
 from simulator.experiment.runner import run_scenario
-from simulator.experiment.scenario import Scenario, SourceKind, load_scenario, read_yaml_mapping
+from simulator.experiment.scenario import Scenario, SourceKind, load_scenario, read_yaml_mapping, safe_name
 from simulator.output_paths import Replace
 from simulator.system.config import GilbertElliottLoss, LinkConfig, NoLoss, TimeoutMode
 
@@ -44,7 +45,7 @@ class CheckSpec(StrictModel):
     scenario: Path  # relative to the checks file
     name: str | None = None
     overrides: dict[str, Any] = Field(default_factory=dict)  # dotted path -> value
-    seed: int | None = None
+    seed: Seed | None = None
     q_bound: PositiveInt | None = None  # a stated bound instead of the derived one
 
 
@@ -98,7 +99,7 @@ class CheckReport:
         return [f"{r.name}: {v}" for r in self.rows for v in r.violations]
 
 
-def load_checks(path: str | Path) -> list[Check]:
+def load_checks(path: str | Path, allow_large: bool = False) -> list[Check]:
     path = Path(path)
     raw = read_yaml_mapping(path)
     spec = validated(ChecksFile, raw, path)
@@ -106,6 +107,7 @@ def load_checks(path: str | Path) -> list[Check]:
     for i, item in enumerate(spec.checks):
         scenario_file = (path.parent / item.scenario).resolve()
         scenario = load_scenario(scenario_file, item.overrides, item.seed)
+        check_run_size(scenario, f"{path}: checks[{i}]", allow_large)
         checks.append(Check(item.name or f"{i}:{scenario.name}", scenario, scenario_file, item.q_bound))
         if item.q_bound is None:
             _static_parts(scenario, f"{path}: checks[{i}]")  # fail early when no bound can be derived
@@ -222,7 +224,7 @@ def run_checks(checks: list[Check], out_dir: Path | None = None) -> CheckReport:
     with tempfile.TemporaryDirectory(prefix="slamsim-check-") as tmp:
         root = Path(out_dir) if out_dir is not None else Path(tmp)
         for i, check in enumerate(checks):
-            run_dir = root / f"{i:02d}-{check.scenario.name}"
+            run_dir = root / f"{i:02d}-{safe_name(check.scenario.name)}"
             result = run_scenario(
                 check.scenario, out_dir=run_dir, base_dir=check.scenario_file.parent, replace=Replace.RUN_FOLDER
             )

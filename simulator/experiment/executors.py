@@ -10,6 +10,7 @@ than one worker the first point runs alone first, to fill the caches the others 
 
 import logging
 import multiprocessing
+import os
 import time
 import traceback
 from collections.abc import Callable, Iterable
@@ -21,12 +22,13 @@ from typing import Any
 
 from simulator.errors import SlamsimError
 from simulator.experiment.store import write_json_atomically
+from simulator.input_files import os_error_message
+from simulator.interrupts import init_pool_worker, running_point
 from simulator.output_paths import Replace
 
 log = logging.getLogger(__name__)
 
-LOCAL_CLUSTER = "local"
-CONNECT_TIMEOUT_S = 20.0  # how long to wait for a remote scheduler
+WORKER_STOP_GRACE_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -60,22 +62,41 @@ def execute_point(task: PointTask) -> PointOutcome:
             scenario, out_dir=run_dir, base_dir=Path(task.scenario_file).parent, replace=Replace.OWNED
         )
     except Exception as exc:  # a failing point is recorded and the sweep goes on
-        message = str(exc) if isinstance(exc, SlamsimError) else f"{type(exc).__name__}: {exc}"
+        message = point_error_message(exc)
         log.warning("point %d failed: %s", task.index, message)
-        write_json_atomically(run_dir / "error.json", {
-            "status": "failed", "error": message, "traceback": traceback.format_exc(),
-            "wall_time_s": time.perf_counter() - started,
-        })
+        try:
+            write_json_atomically(run_dir / "error.json", {
+                "index": task.index, "status": "failed", "error": message, "traceback": traceback.format_exc(),
+                "wall_time_s": time.perf_counter() - started,
+            })
+        except OSError as write_error:  # a read-only or full results folder: say so, do not raise
+            message += f" (and its error.json could not be written: {os_error_message(write_error)})"
         return PointOutcome(task.index, "failed", error=message, wall_time_s=time.perf_counter() - started)
     return PointOutcome(
         task.index, result.status, failure_cause=result.failure_cause, wall_time_s=time.perf_counter() - started
     )
 
 
+def point_error_message(exc: Exception) -> str:
+    """One line: a known error as is, a file-system error with its path, anything else with its type."""
+    if isinstance(exc, SlamsimError):
+        return str(exc)
+    if isinstance(exc, OSError):
+        return os_error_message(exc)
+    return f"{type(exc).__name__}: {exc}"
+
+
+def execute_point_in_worker(task: PointTask) -> PointOutcome:
+    """`execute_point` in a pool process: stopped by SIGTERM, the process exits once the point has
+    unwound (its partial folder removed) instead of waiting for the next point."""
+    with running_point():
+        return execute_point(task)
+
+
 OnDone = Callable[[PointOutcome], None]
 
 
-def _report(outcome: PointOutcome, outcomes: list[PointOutcome], on_done: OnDone | None) -> None:
+def report(outcome: PointOutcome, outcomes: list[PointOutcome], on_done: OnDone | None) -> None:
     outcomes.append(outcome)
     if on_done is not None:
         on_done(outcome)
@@ -84,7 +105,7 @@ def _report(outcome: PointOutcome, outcomes: list[PointOutcome], on_done: OnDone
 def run_serial(tasks: Iterable[PointTask], on_done: OnDone | None = None) -> list[PointOutcome]:
     outcomes: list[PointOutcome] = []
     for task in tasks:
-        _report(execute_point(task), outcomes, on_done)
+        report(execute_point(task), outcomes, on_done)
     return outcomes
 
 
@@ -93,60 +114,46 @@ def run_process_pool(tasks: list[PointTask], jobs: int, on_done: OnDone | None =
     A worker that dies (segfault, killed) marks its points failed; rerunning the sweep retries them."""
     outcomes: list[PointOutcome] = []
     context = multiprocessing.get_context("forkserver")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+    pool = ProcessPoolExecutor(
+        max_workers=jobs, mp_context=context, initializer=init_pool_worker, initargs=(os.getpid(),)
+    )
+    try:
         for batch in warm_first(tasks):
-            futures: dict[Future[PointOutcome], PointTask] = {pool.submit(execute_point, t): t for t in batch}
+            futures: dict[Future[PointOutcome], PointTask] = {pool.submit(execute_point_in_worker, t): t for t in batch}
             for future in as_completed(futures):
                 task = futures[future]
                 try:
                     outcome = future.result()
                 except BrokenProcessPool as exc:
                     outcome = PointOutcome(task.index, "failed", error=f"worker process died: {exc}")
-                _report(outcome, outcomes, on_done)
+                report(outcome, outcomes, on_done)
+    except BaseException:  # SIGINT / SIGTERM (or a bug): stop now, not after every queued point
+        stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
     return outcomes
+
+
+def stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel the queued points and end the running ones: each worker gets SIGTERM, unwinds (its
+    partial folder is removed) and exits; one that has not within the grace period is killed."""
+    processes = list(getattr(pool, "_processes", {}).values())  # no public handle before Python 3.14
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    deadline = time.monotonic() + WORKER_STOP_GRACE_S
+    for process in processes:
+        process.join(max(0.0, deadline - time.monotonic()))
+        if process.is_alive():
+            process.kill()
+            process.join(1.0)
 
 
 def warm_first(tasks: list[PointTask]) -> list[list[PointTask]]:
     """The first point alone, then the rest: the first run fills the caches every point shares
     (rendered frames, the frontend's keyframe replay), so parallel workers do not all compute them."""
     return [tasks[:1], tasks[1:]] if len(tasks) > 1 else [tasks]
-
-
-def run_dask(tasks: list[PointTask], address: str, jobs: int, on_done: OnDone | None = None) -> list[PointOutcome]:
-    """Submit every point to a Dask cluster: `address` of a running scheduler, or "local" to start a
-    `LocalCluster` of `jobs` single-threaded worker processes for the duration of the sweep."""
-    from distributed import Client, LocalCluster
-    from distributed import as_completed as dask_as_completed
-
-    cluster = None
-    if address == LOCAL_CLUSTER:
-        cluster = LocalCluster(
-            n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None,
-            silence_logs=logging.WARNING,
-        )
-        client = Client(cluster)
-    else:
-        try:
-            client = Client(address, timeout=CONNECT_TIMEOUT_S)
-        except OSError as exc:
-            raise SlamsimError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
-    outcomes: list[PointOutcome] = []
-    try:
-        for batch in warm_first(tasks):
-            futures = {client.submit(execute_point, t, pure=False, key=f"point-{t.index}-{Path(t.run_dir).name}"): t
-                       for t in batch}
-            for future in dask_as_completed(list(futures)):
-                task = futures[future]
-                try:
-                    outcome = future.result()
-                except Exception as exc:  # a worker died or the scheduler lost the task
-                    outcome = PointOutcome(task.index, "failed", error=f"dask: {type(exc).__name__}: {exc}")
-                _report(outcome, outcomes, on_done)
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-    return outcomes
 
 
 def run_tasks(
@@ -157,6 +164,8 @@ def run_tasks(
     if not tasks:
         return []
     if cluster is not None:
+        from simulator.experiment.dask_executor import run_dask
+
         return run_dask(tasks, cluster, jobs, on_done)
     if jobs == 1 or len(tasks) == 1:
         return run_serial(tasks, on_done)

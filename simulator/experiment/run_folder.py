@@ -5,7 +5,6 @@ so a folder that exists is complete."""
 import json
 import os
 import platform
-import shutil
 import socket
 from collections.abc import Callable
 from datetime import UTC, datetime
@@ -18,9 +17,11 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from simulator import partial_folders
 from simulator.code_digest import simulator_code_digest
 from simulator.experiment.columns import RecordColumns, RunColumns, TraceColumns, run_columns
-from simulator.output_paths import Replace, check_run_folder_target
+from simulator.input_files import os_error_message
+from simulator.output_paths import OutputPathError, Replace, check_run_folder_target
 from simulator.system.outcome import FATE_NAMES, Fate, LinkTrace, SimOutcome
 
 VERSIONED_PACKAGES = (
@@ -113,24 +114,27 @@ def write_atomically(out_dir: Path, fill: Callable[[Path], None], *, replace: Re
     (simulator.output_paths), so a typo never replaces a user's folder, file or device."""
     out_dir = Path(out_dir)
     check_run_folder_target(out_dir, replace=replace)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out_dir.with_name(f".{out_dir.name}.partial-{os.getpid()}")
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    tmp.mkdir()
+    try:
+        out_dir.parent.mkdir(parents=True, exist_ok=True)
+        tmp = partial_folders.make_partial_folder(out_dir)  # (and removes those of killed runs)
+    except OSError as exc:  # read-only, immutable, full, over-long: the folder asked for, and why
+        raise OutputPathError(f"{out_dir} was not written: {os_error_message(exc)}") from None
     try:
         fill(tmp)
         check_run_folder_target(out_dir, replace=replace)  # it may have appeared while we ran
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+    except BaseException as exc:  # an error, SIGINT or SIGTERM: nothing half-written stays behind
+        partial_folders.discard(tmp)
+        if isinstance(exc, OSError):  # a full disk, a broken cache ...: which folder, and why
+            raise OutputPathError(f"{out_dir} was not written: {os_error_message(exc)}") from None
         raise
     if out_dir.exists() and not _is_empty_folder(out_dir):
-        old = out_dir.with_name(f".{out_dir.name}.old-{os.getpid()}")
+        old = partial_folders.claim(partial_folders.temporary_sibling(out_dir, "old"))
         os.replace(out_dir, old)
         os.replace(tmp, out_dir)
-        shutil.rmtree(old, ignore_errors=True)
+        partial_folders.discard(old)
     else:
         os.replace(tmp, out_dir)  # rename(2) replaces an empty folder
+    partial_folders.release(tmp)
 
 
 def _is_empty_folder(path: Path) -> bool:

@@ -12,7 +12,7 @@ from simulator.experiment.run_folder import now_utc, run_record, write_atomicall
 from simulator.experiment.scenario import Scenario, SourceKind, config_hash, resolved_config, run_folder_name
 from simulator.output_paths import Replace
 from simulator.paths import results_dir
-from simulator.system.link_only import cyclic_gc_paused, run_link_only
+from simulator.system.link_only import Progress, cyclic_gc_paused, run_link_only
 from simulator.system.outcome import SimOutcome
 
 log = logging.getLogger(__name__)
@@ -32,17 +32,25 @@ def default_run_dir(scenario: Scenario) -> Path:
     return results_dir() / "runs" / run_folder_name(scenario)
 
 
-def simulate(scenario: Scenario, base_dir: Path | None = None, work_dir: Path | None = None) -> SimOutcome:
-    """Run the simulation only (no files): the link-only or the full SLAM system, on the same spec."""
+def simulate(
+    scenario: Scenario, base_dir: Path | None = None, work_dir: Path | None = None, progress: Progress | None = None
+) -> SimOutcome:
+    """Run the simulation only (no files): the link-only or the full SLAM system, on the same spec.
+    `progress(now_s, horizon_s)` is called as simulated time passes (link-only runs)."""
     if scenario.source is SourceKind.SYNTHETIC:
-        return run_link_only(scenario, base_dir=base_dir, work_dir=work_dir)
+        return run_link_only(scenario, base_dir=base_dir, work_dir=work_dir, progress=progress)
     from simulator.system.slam_run import run_slam_system  # here: it imports OpenCV and GTSAM
 
     return run_slam_system(scenario, base_dir=base_dir, work_dir=work_dir)
 
 
 def run_scenario(
-    scenario: Scenario, out_dir: Path | None = None, base_dir: Path | None = None, *, replace: Replace = Replace.NOTHING
+    scenario: Scenario,
+    out_dir: Path | None = None,
+    base_dir: Path | None = None,
+    *,
+    replace: Replace = Replace.NOTHING,
+    progress: Progress | None = None,
 ) -> RunResult:
     """Simulate `scenario` and write run.json, timeseries.parquet and messages.parquet into `out_dir`.
 
@@ -59,7 +67,7 @@ def run_scenario(
 
     def fill(folder: Path) -> None:
         nonlocal outcome
-        outcome = simulate(scenario, base_dir, work_dir=folder)
+        outcome = simulate(scenario, base_dir, work_dir=folder, progress=progress)
         with cyclic_gc_paused():  # millions of live records: a collection would walk them all, for nothing
             columns = run_columns(outcome)
             metrics = run_metrics(outcome, columns)

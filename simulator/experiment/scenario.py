@@ -202,12 +202,16 @@ def resolved_config(scenario: Scenario) -> dict[str, Any]:
 FOLDER_NAME_CHARS = 80  # of the name part; the config hash keeps folder names unique
 
 
-def folder_name(name: str, config_hash: str) -> str:
-    """`<name>-<hash>` with the name made safe for any file system: only letters, digits and ._+=-
+def safe_name(name: str) -> str:
+    """`name` made safe as part of a folder name on any file system: only letters, digits and ._+=-
     (anything else, path separators and NUL included, becomes '_'), no leading dot, at most
     FOLDER_NAME_CHARS characters. `name: ../../x` cannot leave the results folder."""
-    safe = re.sub(r"[^A-Za-z0-9._+=-]+", "_", name).lstrip(".")[:FOLDER_NAME_CHARS] or "run"
-    return f"{safe}-{config_hash}"
+    return re.sub(r"[^A-Za-z0-9._+=-]+", "_", name).lstrip(".")[:FOLDER_NAME_CHARS] or "run"
+
+
+def folder_name(name: str, config_hash: str) -> str:
+    """`<safe name>-<hash>`: a run's folder."""
+    return f"{safe_name(name)}-{config_hash}"
 
 
 def run_folder_name(scenario: Scenario) -> str:

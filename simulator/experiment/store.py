@@ -5,6 +5,7 @@
 <sweep dir>/runs/<name>-<hash>/     run.json, timeseries.parquet, ... (written atomically by the runner)
 <sweep dir>/runs/<name>-<hash>/error.json   only when the point raised: its error and traceback
 <sweep dir>/summary.parquet, summary.csv
+<sweep dir>/sweep.lock              held while a sweep writes here (one sweep per folder at a time)
 ```
 
 A point is done when its run.json exists with status completed or crashed (a crash *is* a result,
@@ -12,17 +13,23 @@ e.g. local mode out of memory) and was written by this version of the code (its 
 point with only error.json, or run by other code, is run again.
 """
 
+import contextlib
+import fcntl
 import json
 import logging
 import os
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from simulator.code_digest import simulator_code_digest
+from simulator.errors import SlamsimError
 from simulator.experiment.sweep import SweepPoint
+from simulator.partial_folders import remove_stale_files, remove_stale_partials, temporary_sibling
 from simulator.paths import results_dir
 
 DONE_STATUSES = ("completed", "crashed")
+LOCK_FILE = "sweep.lock"
 log = logging.getLogger(__name__)
 
 
@@ -33,9 +40,12 @@ def default_sweep_dir(sweep_name: str) -> Path:
 
 def write_json_atomically(path: Path, data: dict[str, Any]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=False, default=str) + "\n")
-    os.replace(tmp, path)
+    tmp = temporary_sibling(path, "tmp")
+    try:
+        tmp.write_text(json.dumps(data, indent=2, sort_keys=False, default=str) + "\n")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def read_json(path: Path) -> dict[str, Any] | None:
@@ -69,5 +79,39 @@ class SweepStore:
             return False
         return True
 
+    def remove_leftovers(self) -> None:
+        """What a sweep killed with -9 left: partial point folders and temporary files (SIGINT and
+        SIGTERM remove their own)."""
+        remove_stale_partials(self.runs)
+        remove_stale_files(self.root, ("sweep.json", "summary.parquet", "summary.csv"))
+
     def write_description(self, description: dict[str, Any]) -> None:
         write_json_atomically(self.root / "sweep.json", description)
+
+    @contextlib.contextmanager
+    def exclusive(self) -> Iterator[None]:
+        """Hold the sweep folder's lock (`sweep.lock`, flock): a second sweep into the same folder
+        is refused with one line instead of racing the first for the same point folders."""
+        path = self.root / LOCK_FILE
+        try:
+            handle = path.open("a+")
+        except IsADirectoryError:
+            raise SlamsimError(f"{path} is a folder; a sweep needs that name for its lock file") from None
+        with handle:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                handle.seek(0)
+                holder = handle.read().strip() or "?"
+                raise SlamsimError(
+                    f"{self.root}: another sweep (pid {holder}) is writing into this folder; wait for it or give "
+                    "another --out"
+                ) from None
+            handle.seek(0)
+            handle.truncate()
+            handle.write(f"{os.getpid()}\n")
+            handle.flush()
+            try:
+                yield
+            finally:
+                fcntl.flock(handle, fcntl.LOCK_UN)

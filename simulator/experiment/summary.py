@@ -5,7 +5,6 @@ only when some run reports them, so link-only summaries stay narrow.
 """
 
 import math
-import os
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +14,7 @@ import pyarrow.parquet as pq
 from simulator.experiment.store import SweepStore
 from simulator.experiment.summary_columns import AGENT_METRICS, CORE_METRICS, LATENCY_KEYS, OPTIONAL_METRICS
 from simulator.experiment.sweep import Sweep, SweepPoint
+from simulator.partial_folders import temporary_sibling
 
 
 def _finite(value: Any) -> Any:
@@ -100,7 +100,7 @@ def write_summary(frame: pd.DataFrame, root: Path) -> tuple[Path, Path]:
     """Both files through temporary names of this process (two sweeps into one folder never share
     one), renamed into place; a failed write leaves no temporary behind."""
     parquet, csv = root / "summary.parquet", root / "summary.csv"
-    tmp_parquet, tmp_csv = (root / f".{p.name}.tmp-{os.getpid()}" for p in (parquet, csv))
+    tmp_parquet, tmp_csv = (temporary_sibling(p, "tmp") for p in (parquet, csv))
     try:
         frame.to_parquet(tmp_parquet, index=False)
         frame.to_csv(tmp_csv, index=False)

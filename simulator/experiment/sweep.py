@@ -30,6 +30,7 @@ from pydantic import Field, field_validator, model_validator
 from simulator.config_errors import validated
 from simulator.config_types import StrictModel, in_range
 from simulator.errors import ConfigError
+from simulator.experiment.preflight import check_run_size
 from simulator.experiment.scenario import (
     Scenario,
     config_hash,
@@ -217,14 +218,15 @@ def _combinations(axes: list[Axis], mode: SweepMode) -> list[tuple[int, ...]]:
     return list(itertools.product(*(range(len(a.values)) for a in axes)))
 
 
-def load_sweep(path: str | Path) -> Sweep:
-    """Read, validate and expand a sweep file into its points (every point's scenario validated)."""
+def load_sweep(path: str | Path, allow_large: bool = False) -> Sweep:
+    """Read, validate and expand a sweep file into its points (every point's scenario validated and
+    held to the pre-flight size limit unless `allow_large`)."""
     path = Path(path)
     raw = read_yaml_mapping(path)
-    return expand_sweep(validated(SweepFile, raw, path), path)
+    return expand_sweep(validated(SweepFile, raw, path), path, allow_large)
 
 
-def expand_sweep(spec: SweepFile, source_file: Path) -> Sweep:
+def expand_sweep(spec: SweepFile, source_file: Path, allow_large: bool = False) -> Sweep:
     sweep_dir = source_file.parent
     axes = _axes(spec, source_file)
     points: list[SweepPoint] = []
@@ -240,7 +242,9 @@ def expand_sweep(spec: SweepFile, source_file: Path) -> Sweep:
                 overrides[axis.path] = axis.values[i]
         assert scenario_file is not None  # the schema demands a base or a scenario axis
         for repeat in range(spec.repeats):
-            points.append(_point(len(points), repeat, spec.repeats, axis_values, scenario_file, overrides, source_file))
+            points.append(_point(
+                len(points), repeat, spec.repeats, axis_values, scenario_file, overrides, source_file, allow_large
+            ))
     return Sweep(
         name=spec.name, description=spec.description, experiment=spec.experiment, source_file=source_file,
         axes=tuple(axes), mode=spec.mode, repeats=spec.repeats, points=tuple(points),
@@ -249,7 +253,7 @@ def expand_sweep(spec: SweepFile, source_file: Path) -> Sweep:
 
 def _point(
     index: int, repeat: int, repeats: int, axis_values: dict[str, Any], scenario_file: Path,
-    overrides: dict[str, Any], source_file: Path,
+    overrides: dict[str, Any], source_file: Path, allow_large: bool,
 ) -> SweepPoint:
     where = f"{source_file} (point {index}: {_describe(axis_values)})"
     raw = load_raw_scenario(scenario_file, overrides, where=where)
@@ -257,6 +261,7 @@ def _point(
     if repeats > 1:  # from the validated seed: a bad one is named, never coerced
         raw["seed"] = derived_seed(scenario.seed, "repeat", repeat)
         scenario = scenario_from_dict(raw, where)
+    check_run_size(scenario, where, allow_large)
     return SweepPoint(
         index=index, repeat=repeat, axis_values=dict(axis_values), scenario_file=scenario_file, raw=raw,
         seed=scenario.seed, config_hash=config_hash(scenario), scenario_name=scenario.name,

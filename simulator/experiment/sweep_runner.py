@@ -12,6 +12,7 @@ from simulator.experiment.executors import OnDone, PointOutcome, PointTask, run_
 from simulator.experiment.store import SweepStore, default_sweep_dir
 from simulator.experiment.summary import build_summary, write_summary
 from simulator.experiment.sweep import Sweep
+from simulator.interrupts import Interrupted, signal_of
 from simulator.output_paths import check_sweep_root
 
 log = logging.getLogger(__name__)
@@ -60,13 +61,27 @@ def run_sweep(
     store = SweepStore(out_dir if out_dir is not None else default_sweep_dir(sweep.name))
     check_sweep_root(store.root)
     store.root.mkdir(parents=True, exist_ok=True)
-    store.write_description(sweep.describe())
-    tasks, skipped = pending_tasks(sweep, store)
-    log.info("sweep %s: %d points, %d to run, %d done", sweep.name, len(sweep.points), len(tasks), skipped)
-    if on_start is not None:
-        on_start(len(tasks), skipped)
-    outcomes = sorted(run_tasks(tasks, jobs, cluster, on_done), key=lambda o: o.index)
-    summary = build_summary(sweep, store)
-    write_summary(summary, store.root)
+    with store.exclusive():
+        store.write_description(sweep.describe())
+        store.remove_leftovers()
+        tasks, skipped = pending_tasks(sweep, store)
+        log.info("sweep %s: %d points, %d to run, %d done", sweep.name, len(sweep.points), len(tasks), skipped)
+        if on_start is not None:
+            on_start(len(tasks), skipped)
+        try:
+            outcomes = sorted(run_tasks(tasks, jobs, cluster, on_done), key=lambda o: o.index)
+        except KeyboardInterrupt as exc:
+            raise Interrupted(interruption_report(sweep, store), signal_of(exc)) from None
+        summary = build_summary(sweep, store)
+        write_summary(summary, store.root)
     failed = sum(1 for o in outcomes if o.status == "failed")
     return SweepResult(store.root, summary, len(tasks), skipped, failed, outcomes)
+
+
+def interruption_report(sweep: Sweep, store: SweepStore) -> str:
+    """What a stopped sweep kept: the points whose folders are complete (the running ones were
+    discarded with their partial folders), and how to go on."""
+    distinct = {p.config_hash: p for p in sweep.points}.values()
+    done = sum(1 for p in distinct if store.is_done(p))
+    return (f"sweep {sweep.name} stopped: {done} of {len(distinct)} points are done and kept in {store.root} "
+            "(the running points were discarded); run the same command to resume")

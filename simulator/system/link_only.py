@@ -2,7 +2,7 @@
 
 import gc
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Generator, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -35,10 +35,25 @@ def cyclic_gc_paused() -> Iterator[None]:
             gc.enable()
 
 
-def run_link_only(spec: SystemSpec, base_dir: Path | None = None, work_dir: Path | None = None) -> SimOutcome:
+Progress = Callable[[float, float], None]
+PROGRESS_STEPS = 200
+
+
+def _report_progress(env: simpy.Environment, progress: Progress, horizon_s: float) -> Generator[simpy.Event]:
+    step = horizon_s / PROGRESS_STEPS
+    while True:
+        yield env.timeout(step)
+        progress(env.now, horizon_s)
+
+
+def run_link_only(
+    spec: SystemSpec, base_dir: Path | None = None, work_dir: Path | None = None, progress: Progress | None = None
+) -> SimOutcome:
     """Synthetic keyframes (`spec.synthetic`) from `spec.agents` agents through the real links and
     protocol to an instant cloud. `base_dir`: where relative trace paths start. `work_dir` is not used
-    (a link-only run leaves no files of its own); it is there so both runners take the same arguments."""
+    (a link-only run leaves no files of its own); it is there so both runners take the same arguments.
+    `progress(now_s, horizon_s)` is called PROGRESS_STEPS times over the horizon (it only reads the
+    clock: its timeouts reorder no other event, so results are the same with or without it)."""
     del work_dir
     started = time.perf_counter()
     with cyclic_gc_paused():  # from the start: building 10,000 agents' links would trigger full collections
@@ -65,6 +80,8 @@ def run_link_only(spec: SystemSpec, base_dir: Path | None = None, work_dir: Path
             SyntheticSource(env, spec.synthetic, uploader, rng, duration_s)
         env.process(fabric.sample_links(spec.output.timeseries_interval_s))
         done = env.process(fabric.drained(duration_s, horizon))
+        if progress is not None:
+            env.process(_report_progress(env, progress, horizon))
         env.run(until=done)
         agents = fabric.agent_outcomes()
     uplinks, downlinks = fabric.link_outcomes(env.now)

@@ -26,7 +26,7 @@ from simulator.slam.frontend import TrackingWork
 from simulator.slam.frontend_config import FrontendConfig
 from simulator.slam.packet import encode_keyframe, raw_size
 from simulator.system.sequence_vo import frontend_for_sequence
-from simulator.world.cache import cache_key, file_sha256, verify_entry, write_manifest
+from simulator.world.cache import cache_key, discard, file_sha256, verify_entry, write_manifest
 from simulator.world.tum import TumSequence
 
 log = logging.getLogger(__name__)
@@ -209,13 +209,13 @@ def frontend_replay(
 def _load_or_build(
     entry: Path, key: str, sequence_dir: Path, config: FrontendConfig, agent_id: int, max_frames: int | None
 ) -> FrontendReplay:
-    if entry.exists():
+    if entry.exists() or entry.is_symlink():
         try:
             verify_entry(entry, key)
             return _load(entry, sequence_dir, agent_id)
         except CacheError as exc:
             log.warning("frontend replay cache entry rejected, rebuilding: %s", exc)
-            shutil.rmtree(entry, ignore_errors=True)
+            discard(entry)  # a folder, or a file put in its place
     entry.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{key}.", dir=entry.parent))
     try:

@@ -153,12 +153,16 @@ def remove_stale(root: Path | None = None) -> int:
 
 
 def discard(directory: Path) -> None:
-    """Remove an entry (moved aside first, so a half-deleted entry never sits under its key)."""
-    if not directory.exists():
+    """Remove an entry (moved aside first, so a half-deleted entry never sits under its key); an
+    entry replaced by a file or a symbolic link is removed too (it would block every rebuild)."""
+    if not (directory.exists() or directory.is_symlink()):
         return
     aside = directory.with_name(f".discard-{directory.name}-{os.getpid()}-{time.monotonic_ns()}")
     os.replace(directory, aside)
-    shutil.rmtree(aside, ignore_errors=True)
+    if aside.is_dir() and not aside.is_symlink():
+        shutil.rmtree(aside, ignore_errors=True)
+    else:
+        aside.unlink()
 
 
 def commit(staged: Path, final: Path) -> bool:

@@ -33,7 +33,7 @@ axes: {{link.agents_per_cell: [5, 10, 20]}}
 
 
 def test_an_unreachable_scheduler_is_a_one_line_error(tmp_path, monkeypatch):
-    monkeypatch.setattr("simulator.experiment.executors.CONNECT_TIMEOUT_S", 1.0)
+    monkeypatch.setattr("simulator.experiment.dask_executor.CONNECT_TIMEOUT_S", 1.0)
     path = tmp_path / "one.yaml"
     path.write_text(f"name: one\nbase: {FLEET}\nset: {{duration_s: 1, agents: 2, link.agents_per_cell: 2}}\n")
     with pytest.raises(SlamsimError, match=r"cannot reach the Dask scheduler at tcp://127\.0\.0\.1:1"):
