@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 from simulator.errors import ConfigError
 from simulator.experiment.scenario import Scenario, SourceKind
-from simulator.net.config import LinkConfig
+from simulator.system.config import LinkConfig
 
 BASE_BYTES = 270e6
 BYTES_PER_KEYFRAME = 1130.0

@@ -74,5 +74,5 @@ def test_progress_hook_sees_time_pass_and_changes_no_result():
     assert calls[0] == (pytest.approx(80 / 200), 80) and all(b[0] > a[0] for a, b in zip(calls, calls[1:], strict=False))
     assert run_metrics(with_hook) == run_metrics(without)
     assert with_hook.end_s == without.end_s
-    tables = [messages_table(run_columns(o.fabric).records) for o in (with_hook, without)]
+    tables = [messages_table(run_columns(o).records) for o in (with_hook, without)]
     assert tables[0].equals(tables[1]) and tables[0].num_rows > 100  # every keyframe's every attempt
