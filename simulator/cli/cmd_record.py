@@ -14,6 +14,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     parser.add_argument("--processes", type=int, default=None, help="renderer processes (default: one per CPU)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--verify", action="store_true", help="check every cached file's SHA-256 (default: sizes and times)"
+    )
     parser.set_defaults(handler=run)
 
 
@@ -31,6 +34,7 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         processes=args.processes,
         scene_dir=args.scenario.resolve().parent,
+        verify_checksums=args.verify,
     )
     for r in results:
         state = "cached" if r.reused else "rendered"

@@ -7,14 +7,13 @@ from collections.abc import Generator
 from pathlib import Path
 from typing import Any
 
-import cv2
 import simpy
 
 from simulator.errors import ConfigError
 from simulator.net.config import LinkConfig, NetworkConfig
 from simulator.rng import component_rng
 from simulator.slam.backend import CloudBackend, ProcessReport
-from simulator.slam.vocabulary import Vocabulary, configured_vocabulary, train_from_images
+from simulator.slam.vocabulary import Vocabulary
 from simulator.system.cloud_server import BackendHost
 from simulator.system.compute import Processor
 from simulator.system.config import Mode, SourceKind, SystemSpec
@@ -23,14 +22,13 @@ from simulator.system.edge_agent import EdgeAgent
 from simulator.system.fabric import EdgeMemory, NetworkFabric
 from simulator.system.outcome import RunStatus, SimOutcome
 from simulator.system.replay_cache import FrontendReplay, frontend_replays
+from simulator.system.run_vocabulary import run_vocabulary
 from simulator.system.slam_outputs import write_outputs
 from simulator.system.synthetic_source import BYTES_PER_MB
-from simulator.world.tum import TumSequence
 
 log = logging.getLogger(__name__)
 
 MONITOR_INTERVAL_S = 0.5  # how often the end-of-run monitor looks at queues and the backend
-VOCABULARY_FRAME_STRIDE = 10  # train the default vocabulary on every 10th frame of the run's sequences
 
 
 def sequence_dirs(scenario: SystemSpec, base_dir: Path | None) -> list[Path]:
@@ -42,20 +40,6 @@ def sequence_dirs(scenario: SystemSpec, base_dir: Path | None) -> list[Path]:
 
     recorded = record_world(scenario.world, scenario.duration_s, scenario.seed, scene_dir=base_dir)
     return [r.path for r in sorted(recorded, key=lambda r: r.agent_id)]
-
-
-def run_vocabulary(scenario: SystemSpec, dirs: list[Path]) -> Vocabulary:
-    source = scenario.backend.vocabulary
-    if source.dbow2_path is not None or source.trained_path is not None:
-        return configured_vocabulary(source.dbow2_path, source.trained_path)
-    images = []
-    for directory in dirs:
-        seq = TumSequence(directory)
-        for i in range(0, len(seq), VOCABULARY_FRAME_STRIDE):
-            images.append(cv2.cvtColor(seq[i].rgb, cv2.COLOR_RGB2GRAY))
-    vocabulary, path, cached = train_from_images(images, source.branching, source.depth, seed=scenario.seed)
-    log.info("vocabulary %s (%s, %d words)", path, "cached" if cached else "trained", vocabulary.n_words)
-    return vocabulary
 
 
 class SlamRun:

@@ -1,9 +1,17 @@
 """Content-addressed cache entries: staged in a temporary folder, sealed by a manifest, renamed atomically.
 
 An entry `cache_dir()/frames/<key>/` is complete only if its `manifest.json` (written last) lists
-every file with its size and SHA-256 and carries a digest of that list. `verify_entry` checks all of
-it before an entry is reused; anything missing, truncated, altered or unexpected raises `CacheError`,
-and the caller discards the entry and renders it again.
+every file with its size and SHA-256 and carries a digest of that list (the same bytes for the same
+content). `verify_entry` checks it before an entry is reused; anything missing, truncated, altered or
+unexpected raises `CacheError`, and the caller discards the entry and renders it again.
+
+Each file's SHA-256 is computed once: when the entry is written (or first verified), and the
+modification times of the files found intact then are kept beside the entry, in
+`<root>/.verified/<entry>.json` (outside the entry, whose file set stays what the manifest lists).
+A later reuse checks the file set, the sizes and those times (a stat per file), and hashes only a
+file whose time differs (one touched, copied or altered); if its bytes still match, its new time is
+kept, so it is hashed once more at most. `checksums=True` (`slamsim record --verify`) hashes every
+file. Not caught without it: bytes altered in place with the modification time set back.
 """
 
 from __future__ import annotations
@@ -25,6 +33,7 @@ from simulator.paths import cache_dir
 log = logging.getLogger(__name__)
 
 MANIFEST = "manifest.json"
+VERIFIED = ".verified"  # <root>/.verified/<entry>.json: {"digest": the manifest's, "mtime_ns": {file: time}}
 MANIFEST_VERSION = 1
 _CHUNK = 1 << 20
 
@@ -54,7 +63,9 @@ def _listing_digest(files: Mapping[str, Mapping[str, Any]]) -> str:
 
 def _payload_files(directory: Path) -> list[str]:
     return sorted(
-        p.relative_to(directory).as_posix() for p in directory.rglob("*") if p.is_file() and p.name != MANIFEST
+        p.relative_to(directory).as_posix()
+        for p in directory.rglob("*")
+        if p.is_file() and p.name != MANIFEST
     )
 
 
@@ -76,12 +87,12 @@ def write_manifest(directory: Path, key: str, meta: Mapping[str, Any]) -> None:
     os.replace(tmp, directory / MANIFEST)
 
 
-def verify_entry(directory: Path, key: str | None = None, checksums: bool = True) -> dict[str, Any]:
+def verify_entry(directory: Path, key: str | None = None, checksums: bool = False) -> dict[str, Any]:
     """The entry's manifest if every file matches it; `CacheError` naming the first problem otherwise.
 
-    With `checksums=False` only the manifest's own digest, the file set and the sizes are checked
-    (catches partial, truncated and deleted files, not bytes altered in place; ~1000x faster).
-    """
+    The manifest's own digest, the file set, every size and modification time are checked; a file
+    whose time differs from the one kept when it was last found intact (or that has none) is hashed,
+    and its time kept if the bytes match. `checksums=True` hashes every file (the full check)."""
     path = directory / MANIFEST
     try:
         manifest = json.loads(path.read_text())
@@ -106,15 +117,52 @@ def verify_entry(directory: Path, key: str | None = None, checksums: bool = True
     extra = present - set(files)
     if extra:
         raise CacheError(f"{directory}: unexpected file {sorted(extra)[0]}")
+    verified = _read_verified(directory, manifest["digest"])
+    times = dict(verified)
     for name, want in sorted(files.items()):
         fpath = directory / name
         if name not in present:
             raise CacheError(f"{directory}: missing {name}")
-        if fpath.stat().st_size != want["size"]:
-            raise CacheError(f"{directory}: {name} has {fpath.stat().st_size} bytes, manifest says {want['size']}")
-        if checksums and file_sha256(fpath) != want["sha256"]:
-            raise CacheError(f"{directory}: {name} checksum mismatch")
+        stat = fpath.stat()
+        if stat.st_size != want["size"]:
+            raise CacheError(f"{directory}: {name} has {stat.st_size} bytes, manifest says {want['size']}")
+        if checksums or verified.get(name) != stat.st_mtime_ns:
+            if file_sha256(fpath) != want["sha256"]:
+                raise CacheError(f"{directory}: {name} checksum mismatch")
+            times[name] = stat.st_mtime_ns
+    if times != verified:
+        _write_verified(directory, manifest["digest"], times)
     return manifest
+
+
+def verified_path(directory: Path) -> Path:
+    """Where the times of an entry's files last found intact are kept."""
+    return directory.parent / VERIFIED / f"{directory.name}.json"
+
+
+def _read_verified(directory: Path, digest: str) -> dict[str, int]:
+    """The times of files last found intact, if kept for this manifest (else none)."""
+    try:
+        data = json.loads(verified_path(directory).read_text())
+    except (OSError, ValueError):
+        return {}
+    if not isinstance(data, dict) or data.get("digest") != digest or not isinstance(data.get("mtime_ns"), dict):
+        return {}
+    return {str(k): v for k, v in data["mtime_ns"].items() if isinstance(v, int)}
+
+
+def _write_verified(directory: Path, digest: str, times: Mapping[str, int]) -> None:
+    """Keep the times of files just found intact. Best effort: if the cache is read-only they are
+    hashed again next time, nothing worse. Atomic: a reader sees the old or the new file."""
+    path = verified_path(directory)
+    try:
+        path.parent.mkdir(exist_ok=True)
+        with tempfile.NamedTemporaryFile("w", dir=path.parent, prefix=f".{path.name}-", delete=False) as tmp:
+            tmp.write(json.dumps({"digest": digest, "mtime_ns": dict(times)}, sort_keys=True))
+        os.chmod(tmp.name, 0o644)
+        os.replace(tmp.name, path)
+    except OSError as exc:
+        log.debug("%s: could not keep the verified modification times: %s", directory, exc)
 
 
 def staging_dir(key: str, root: Path | None = None) -> Path:
@@ -170,10 +218,13 @@ def commit(staged: Path, final: Path) -> bool:
     process committed the same key first; its entry is as good as ours."""
     try:
         os.rename(staged, final)
-        return True
     except OSError:
         if final.is_dir():
             shutil.rmtree(staged, ignore_errors=True)
             log.debug("%s was committed concurrently; keeping that copy", final.name)
             return False
         raise
+    # write_manifest has just hashed every file: keep their times, so the first reuse hashes nothing
+    manifest = json.loads((final / MANIFEST).read_text())
+    _write_verified(final, manifest["digest"], {name: (final / name).stat().st_mtime_ns for name in manifest["files"]})
+    return True

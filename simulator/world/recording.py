@@ -219,7 +219,7 @@ def record_world(
     progress: bool = True,
     processes: int | None = None,
     scene_dir: Path | None = None,
-    verify_checksums: bool = True,
+    verify_checksums: bool = False,
 ) -> list[RecordedSequence]:
     """Make sure every agent's sequence is in the frame cache; one `RecordedSequence` per agent.
 
@@ -228,8 +228,8 @@ def record_world(
     processes are spawned, so a script calling this with more than one process needs the usual
     `if __name__ == "__main__":` guard. `out_dir`, if given, gets a symlink
     `agent<i>` to each cached sequence. `scene_dir` resolves a relative scene path (e.g. the scenario
-    file's folder). `verify_checksums=False` checks a cached entry's file set and sizes only, not its
-    SHA-256 sums (for sweeps that reuse the same frames many times).
+    file's folder). A cached entry is checked by its manifest's file set, sizes and modification times
+    (world/cache.py); `verify_checksums=True` hashes every file again (`slamsim record --verify`).
     """
     if out_dir is not None:
         check_link_targets(out_dir, list(range(len(world.robots))))

@@ -1,7 +1,9 @@
 """Recording: TUM layout, groundtruth that evo reads, determinism, cache reuse and corruption handling."""
 
 import hashlib
+import json
 import logging
+import os
 from pathlib import Path
 
 import cv2
@@ -173,20 +175,58 @@ def test_out_dir_gets_links(scene_file, tmp_path):
     record_world(world, duration_s=0.3, seed=8, out_dir=tmp_path / "out", progress=False, processes=1)
 
 
-def test_size_only_verification_and_stale_staging(scene_file):
+def test_reuse_hashes_no_file_unless_its_time_changed(scene_file, monkeypatch):
+    """Files are hashed when the entry is written; a reuse stats them. A file whose modification time
+    changed is hashed (and caught if altered); bytes altered with the time set back need --verify."""
     world = tiny_world(scene_file)
     seq = record_world(world, duration_s=0.3, seed=8, progress=False, processes=1)[0]
+    hashed = []
+    real_sha256 = cache.file_sha256
+    monkeypatch.setattr(cache, "file_sha256", lambda path: (hashed.append(path.name), real_sha256(path))[1])
+    cache.verify_entry(seq.path, seq.cache_key)
+    assert hashed == []
+    png = seq.path / "rgb" / "1000.100000.png"
+    os.utime(png, ns=(png.stat().st_atime_ns, png.stat().st_mtime_ns + 10**9))  # touched, bytes intact
+    cache.verify_entry(seq.path, seq.cache_key)
+    cache.verify_entry(seq.path, seq.cache_key)
+    assert hashed == ["1000.100000.png"]  # once: its new time was recorded
+    stat = png.stat()
     _corrupt_png_bytes(seq.path)
-    cache.verify_entry(seq.path, seq.cache_key, checksums=False)  # same size: only checksums see it
+    os.utime(png, ns=(stat.st_atime_ns, stat.st_mtime_ns))  # altered in place, time set back
+    cache.verify_entry(seq.path, seq.cache_key)  # same size and time: only the full check sees it
     with pytest.raises(cache.CacheError, match="checksum mismatch"):
-        cache.verify_entry(seq.path, seq.cache_key)
+        cache.verify_entry(seq.path, seq.cache_key, checksums=True)
+    redo = record_world(world, duration_s=0.3, seed=8, progress=False, processes=1, verify_checksums=True)[0]
+    assert not redo.reused  # `slamsim record --verify` finds it and renders it again
+    cache.verify_entry(redo.path, redo.cache_key, checksums=True)
+
+
+def test_an_entry_without_kept_times_is_hashed_once(scene_file, monkeypatch):
+    """An entry written before times were kept (or copied elsewhere) is hashed in full once."""
+    world = tiny_world(scene_file)
+    seq = record_world(world, duration_s=0.3, seed=8, progress=False, processes=1)[0]
+    manifest = json.loads((seq.path / cache.MANIFEST).read_text())
+    cache.verified_path(seq.path).unlink()
+    hashed = []
+    real_sha256 = cache.file_sha256
+    monkeypatch.setattr(cache, "file_sha256", lambda path: (hashed.append(path.name), real_sha256(path))[1])
+    cache.verify_entry(seq.path, seq.cache_key)
+    assert len(hashed) == len(manifest["files"])
+    cache.verify_entry(seq.path, seq.cache_key)
+    assert len(hashed) == len(manifest["files"])  # times recorded: not hashed again
+    assert not [p for p in cache.verified_path(seq.path).parent.iterdir() if p.name.startswith(".")]  # no temp file
+
+
+def test_missing_file_and_stale_staging(scene_file):
+    world = tiny_world(scene_file)
+    seq = record_world(world, duration_s=0.3, seed=8, progress=False, processes=1)[0]
     (seq.path / "rgb" / "1000.000000.png").unlink()
     with pytest.raises(cache.CacheError, match=r"missing rgb/1000\.000000\.png"):
-        cache.verify_entry(seq.path, seq.cache_key, checksums=False)
+        cache.verify_entry(seq.path, seq.cache_key)
     dead = cache.frames_root() / f".staging-{seq.cache_key}-999999999-abc"  # no such pid
     live = cache.staging_dir(seq.cache_key)  # ours: kept
     dead.mkdir()
-    record_world(world, duration_s=0.3, seed=8, progress=False, processes=1, verify_checksums=False)
+    record_world(world, duration_s=0.3, seed=8, progress=False, processes=1)
     assert not dead.exists() and live.exists()
     live.rmdir()
 
