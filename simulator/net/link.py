@@ -129,8 +129,13 @@ class Link:
         start, end, packets = queue[0]
         if served_now <= start:
             return self._queued_packets
-        head_left = math.ceil(packets * (end - served_now) / (end - start))
-        return self._queued_packets - packets + head_left
+        return self._queued_packets - packets + self._packets_left(packets, end - start, end - served_now)
+
+    def _packets_left(self, packets: int, size: float, left: float) -> int:
+        """Of a message's `packets` (all MTU-sized but the last), those not yet fully sent when
+        `left` of its `size` bytes remain."""
+        last = size - (packets - 1) * self.mtu
+        return 1 if left <= last else 1 + math.ceil((left - last) / self.mtu)
 
     def _unserved(self, now: float) -> tuple[float, int]:
         """(bytes, packets) admitted but not served by `now`, without changing the queue state for
@@ -151,7 +156,7 @@ class Link:
                 packets += n
             else:
                 unserved_bytes += end - served_now
-                packets += math.ceil(n * (end - served_now) / (end - start))
+                packets += self._packets_left(n, end - start, end - served_now)
         return unserved_bytes, packets
 
     def backlog_bytes(self, now: float) -> float:
