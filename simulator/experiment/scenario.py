@@ -28,6 +28,7 @@ from simulator.system.config import (
     SourceKind,
     SyntheticSourceConfig,
     Timing,
+    Transport,
     TumSourceConfig,
 )
 from simulator.world.config import WorldConfig
@@ -95,6 +96,8 @@ class Scenario(StrictModel):
         cell = self.link.agents_per_cell
         if cell is not None and cell > self.agents:
             raise ValueError(f"link.agents_per_cell ({cell}) is larger than agents ({self.agents})")
+        if self.link.transport is Transport.TCP:
+            return self  # TCP sends segments: a keyframe larger than the queue still gets through
         if self.source is SourceKind.SYNTHETIC and self.synthetic.size_distribution == "constant":
             _must_fit("link.uplink", self.link.uplink, int(self.synthetic.mean_size_mb * 1e6), "a keyframe")
         _must_fit("link.downlink", self.link.downlink, self.protocol.ack_size_bytes, "an ACK")

@@ -62,6 +62,10 @@ class Experiment(StrEnum):
     AGENTS_SCENE = "agents_scene"  # Table 5, Fig. 4 and 7
     RUNTIME = "runtime"  # Table 1
     SCALE = "scale"  # fleet runs (no paper figure)
+    TCP_DELAY = "tcp_delay"  # Fig. 9 (left) over link.transport tcp
+    TCP_JITTER = "tcp_jitter"  # Fig. 9 (right) over link.transport tcp
+    TCP_LOSS = "tcp_loss"  # Fig. 10 over link.transport tcp
+    TCP_MATHIS = "tcp_mathis"  # TCP's loss-limited goodput across delay and loss
     OTHER = "other"
 
 

@@ -185,6 +185,7 @@ class TcpConfig(StrictModel):
     recovery: Recovery = Recovery.PRR
     timestamps: bool = True  # RFC 7323: RTT samples from every ACK; false: Karn's rule (no samples of retransmissions)
     restart_after_idle: bool = True  # Linux tcp_slow_start_after_idle (ns-3 3.44 lacks it)
+    rearm_rto_on_head_resend: bool = True  # Linux re-arms the RTO when it resends the oldest segment (ns-3 does not)
     grow_only_when_cwnd_limited: bool = True  # Linux tcp_is_cwnd_limited (RFC 7661): no growth while app-limited
 
     @model_validator(mode="after")

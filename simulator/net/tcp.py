@@ -270,8 +270,8 @@ class TcpConnection:
                 self._lost_pending -= 1
                 self.stats.retransmitted_segments += 1
                 self._transmit(seg, now)
-                if seg is self._segs[self._head]:  # Linux re-arms the timer when it resends the head
-                    self._arm_rto_restart(now)
+                if self.config.rearm_rto_on_head_resend and seg is self._segs[self._head]:
+                    self._arm_rto_restart(now)  # Linux re-arms the timer when it resends the head
                 continue
             sendable_end = min(self.app_end, self.una + self.config.send_buffer_bytes)
             if self.nxt >= sendable_end:
@@ -394,7 +394,8 @@ class TcpConnection:
             self._lost_pending -= 1
             self.stats.retransmitted_segments += 1
             self._transmit(head, now)
-            self._arm_rto_restart(now)
+            if self.config.rearm_rto_on_head_resend:
+                self._arm_rto_restart(now)
 
     def _mark_lost(self, seg: Segment) -> None:
         seg.lost = True

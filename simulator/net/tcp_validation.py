@@ -2,7 +2,9 @@
 
 Per case of the reference grid (bandwidth x one-way delay x packet loss, 2 agents, 0.5 MB
 keyframes at 1.9 Hz for 60 s) the same workload runs through `tcp.TcpConnection` for several
-seeds; the mean of each metric is compared with ns-3's single run:
+seeds; the mean of each metric is compared with the mean of ns-3's runs (run 1 in the shared
+reference; runs 2 and 3 of the lossy cases, made with the same script, in
+reference_data/ns3_extra_runs.json: one ns-3 run of a lossy case moves by up to 40 %):
 
 - keyframes received by 60 s per agent and the goodput they make: within 15 %, or within one
   keyframe when ns-3's count is single-digit;
@@ -54,8 +56,32 @@ def created_times() -> list[list[float]]:
     return [list(map(float, raw[k])) for k in sorted(raw, key=int)]
 
 
+EXTRA_RUNS = Path(__file__).parent / "reference_data" / "ns3_extra_runs.json"
+
+
+def ns3_runs(rate_mbps: float, delay_ms: float, loss: float) -> list[dict]:
+    """ns-3's metrics per run: run 1 from the shared reference, runs 2 and 3 (lossy cases) from
+    reference_data/ns3_extra_runs.json (the same script, other RngRun numbers)."""
+    name = case_name(rate_mbps, delay_ms, loss)
+    runs = [ns3_run1_metrics(rate_mbps, delay_ms, loss)]
+    extra = json.loads(EXTRA_RUNS.read_text())["runs"]
+    runs += [extra[k] for k in sorted(extra) if k.rsplit("_run", 1)[0] == name]
+    return runs
+
+
 def ns3_metrics(rate_mbps: float, delay_ms: float, loss: float) -> dict:
-    import pandas as pd
+    """The mean over ns-3's runs, with each metric's spread (max - min) under `<metric>_spread`."""
+    runs = ns3_runs(rate_mbps, delay_ms, loss)
+    out: dict = {"runs": len(runs)}
+    for k in runs[0]:
+        values = [float(r[k]) for r in runs]
+        out[k] = float(np.nanmean(values))
+        out[f"{k}_spread"] = float(np.nanmax(values) - np.nanmin(values))
+    return out
+
+
+def ns3_run1_metrics(rate_mbps: float, delay_ms: float, loss: float) -> dict:
+    import pandas as pd  # only the validation reads CSV
 
     df = pd.read_csv(reference_dir() / "results" / f"{case_name(rate_mbps, delay_ms, loss)}.csv")
     recv, acked = df.recv_s.where(df.recv_s >= 0), df.acked_s.where(df.acked_s >= 0)  # -1: never
@@ -130,7 +156,9 @@ def table_rows(cases: list[CaseComparison]) -> list[dict]:
     for c in cases:
         rows.append({
             "rate_mbps": c.rate_mbps, "delay_ms": c.delay_ms, "loss": c.loss,
-            "ns3_received_by_60s": c.ns3["received_by_60s"], "model_received_by_60s": c.model["received_by_60s"],
+            "ns3_runs": c.ns3["runs"], "ns3_received_by_60s": c.ns3["received_by_60s"],
+            "ns3_received_by_60s_spread": c.ns3["received_by_60s_spread"],
+            "model_received_by_60s": c.model["received_by_60s"],
             "ns3_goodput_mbps": c.ns3["goodput_mbps"], "model_goodput_mbps": c.model["goodput_mbps"],
             "mathis_mbps": c.mathis_mbps,
             "ns3_p50_s": c.ns3["p50_s"], "model_p50_s": c.model["p50_s"],
@@ -148,8 +176,10 @@ def markdown_table(rows: list[dict], seeds: int) -> str:
     lines = [
         f"# slamsim's TCP model against ns-3 3.44 ({passed} of {len(rows)} cases within the criteria)",
         "",
-        f"Model: mean of {seeds} seeds; ns-3: one run (`../shared/tools/ns3_tcp_reference`). Criteria in "
-        "`simulator/net/tcp_validation.py`. Regenerate: `pytest benchmarks/bench_tcp.py -m bench -s -k grid`.",
+        f"Model: mean of {seeds} seeds (1 without loss: nothing is random then); ns-3: mean of its runs "
+        "(`../shared/tools/ns3_tcp_reference` and `simulator/net/reference_data/ns3_extra_runs.json`; "
+        "the spread of its runs in brackets). Criteria in `simulator/net/tcp_validation.py`. "
+        "Regenerate: `pytest benchmarks/bench_tcp.py -m bench -s -k grid`.",
         "",
         "| Mbit/s | delay ms | loss | KF by 60 s ns-3 / model | goodput Mbit/s ns-3 / model (Mathis) "
         "| p50 s ns-3 / model | max waiting ns-3 / model | ok |",
@@ -160,7 +190,8 @@ def markdown_table(rows: list[dict], seeds: int) -> str:
         flags = "".join(name for name, ok in checks if not ok)
         lines.append(
             f"| {r['rate_mbps']:g} | {r['delay_ms']:g} | {r['loss'] * 100:g} % "
-            f"| {fmt(r['ns3_received_by_60s'])} / {fmt(r['model_received_by_60s'])} "
+            f"| {fmt(r['ns3_received_by_60s'])} (±{fmt(r['ns3_received_by_60s_spread'] / 2)}) / "
+            f"{fmt(r['model_received_by_60s'])} "
             f"| {fmt(r['ns3_goodput_mbps'])} / {fmt(r['model_goodput_mbps'])} ({fmt(r['mathis_mbps'])}) "
             f"| {fmt(r['ns3_p50_s'])} / {fmt(r['model_p50_s'])} "
             f"| {fmt(r['ns3_max_waiting'])} / {fmt(r['model_max_waiting'])} "

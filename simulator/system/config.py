@@ -26,6 +26,7 @@ from simulator.net.config import (  # noqa: F401  (re-exported)
     NoLoss,
     ProtocolConfig,
     TimeoutMode,
+    Transport,
 )
 from simulator.slam.backend_config import BackendConfig
 from simulator.slam.frontend_config import FrontendConfig

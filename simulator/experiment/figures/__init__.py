@@ -8,6 +8,7 @@ from simulator.experiment.figures.common import FigureRef, Notes, SweepData, fin
 from simulator.experiment.figures.maps import figure_12, scene_maps
 from simulator.experiment.figures.network import figure_8, figure_9, figure_10, figure_11, our_knee_mbps
 from simulator.experiment.figures.queues import queue_figures
+from simulator.experiment.figures.tcp import figure_tcp_conditions, figure_tcp_mathis
 from simulator.experiment.tables import table_1, table_5, table_6
 from simulator.output_paths import RESULTS_INDEX_HEADER, RESULTS_INDEX_MARKER, check_results_root
 
@@ -15,7 +16,7 @@ log = logging.getLogger(__name__)
 
 __all__ = ["FigureRef", "make_figures", "write_index"]
 
-FIGURES = (figure_8, figure_9, figure_10, figure_11, figure_12, scene_maps, queue_figures)
+FIGURES = (figure_8, figure_9, figure_10, figure_11, figure_12, scene_maps, queue_figures, figure_tcp_conditions)
 TABLES = (table_1, table_5, table_6)
 
 
@@ -31,6 +32,7 @@ def make_figures(results_dir: Path, out_dir: Path | None = None) -> list[FigureR
     refs: list[FigureRef] = []
     for make in FIGURES:
         refs += make(sweeps, out / "figures", notes)
+    refs += figure_tcp_mathis(sweeps, out / "figures", notes, results_dir)  # + the ns-3 table, if benched
     for make in TABLES:
         refs += make(sweeps, out / "tables", notes)
     write_index(out / "README.md", refs, sweeps, notes, out)

@@ -1,0 +1,64 @@
+"""TCP transport: the model against ns-3 3.44's whole 36-case grid (the table into
+results/tcp_validation/), and the link-only fleet's round trips per second over TCP.
+
+    pytest benchmarks/bench_tcp.py -m bench -s -k grid    # ~1-2 min: writes ns3_comparison.{md,csv}
+    pytest benchmarks/bench_tcp.py -m bench -s -k fleet   # the bench fleet's first 60 s, message vs tcp
+"""
+
+import copy
+import time
+
+import pandas as pd
+import pytest
+from bench_net import FLEET
+
+from simulator.experiment.scenario import scenario_from_dict
+from simulator.net import tcp_validation as v
+from simulator.paths import PROJECT_ROOT
+from simulator.system.link_only import run_link_only
+
+TABLE_DIR = PROJECT_ROOT / "results" / "tcp_validation"
+SEEDS = 5
+
+
+@pytest.mark.bench
+def test_tcp_grid_against_ns3(bench_report):
+    started = time.process_time()
+    cases = [v.compare(*case, seeds=SEEDS) for case in v.grid()]
+    rows = v.table_rows(cases)
+    TABLE_DIR.mkdir(parents=True, exist_ok=True)
+    (TABLE_DIR / "ns3_comparison.md").write_text(v.markdown_table(rows, SEEDS))
+    pd.DataFrame(rows).to_csv(TABLE_DIR / "ns3_comparison.csv", index=False)
+    print("\n" + v.markdown_table(rows, SEEDS))
+    bench_report("tcp_ns3", {
+        "cases": len(rows),
+        "passed": sum(r["passed"] for r in rows),
+        "failed": [v.case_name(r["rate_mbps"], r["delay_ms"], r["loss"]) for r in rows if not r["passed"]],
+        "seeds": SEEDS,
+        "cpu_s": round(time.process_time() - started, 1),
+    })
+    assert all(r["passed"] for r in rows if r["loss"] == 0)  # without loss nothing is random: all agree
+
+
+def _fleet(transport: str, duration_s: float) -> dict:
+    raw = copy.deepcopy(FLEET)
+    raw["duration_s"] = duration_s
+    raw["link"]["transport"] = transport
+    s = scenario_from_dict(raw)
+    started = time.process_time()
+    out = run_link_only(s)
+    cpu = time.process_time() - started
+    acked = sum(a.uploader.acked for a in out.agents.values())
+    return {"keyframes": sum(a.uploader.generated for a in out.agents.values()), "acked": acked,
+            "wall_s": round(out.wall_time_s, 2), "cpu_s": round(cpu, 2),
+            "round_trips_per_wall_s": round(acked / out.wall_time_s, 1)}
+
+
+@pytest.mark.bench
+def test_tcp_fleet_round_trips_per_second(bench_report):
+    """The bench fleet (100 agents, 50 Mbit/s, 50 ms +/- 20 ms, 5 % loss both ways) for its first 60
+    simulated seconds, over the message transport and over TCP (where 5 % packet loss at a 100 ms
+    RTT leaves CUBIC far below the offered 7.6 Mbit/s: most keyframes are still queued at the end)."""
+    message = _fleet("message", 60.0)
+    tcp = _fleet("tcp", 60.0)
+    bench_report("tcp_fleet", {"duration_s": 60.0, "agents": FLEET["agents"], "message": message, "tcp": tcp})
