@@ -86,6 +86,10 @@ class Segment:
         self.retransmitted = False
 
 
+def _segment_start(seg: Segment) -> int:
+    return seg.start
+
+
 class TcpStats:
     __slots__ = ("acks_sent", "fast_retransmits", "retransmitted_segments", "segments_sent", "timeouts")
 
@@ -121,6 +125,10 @@ class TcpConnection:
         self.stats = TcpStats()
         self.mss = forward.mtu - config.header_bytes
         self.header = config.header_bytes
+        self._send_buffer = config.send_buffer_bytes
+        self._delack_segments = config.delayed_ack_segments
+        self._delack_timeout_s = config.delayed_ack_timeout_ms / 1000.0
+        self._forward_transmit = forward.transmit
         self.w = Window(self.mss, config.initial_window_segments)
         self.cc = make_congestion_control(config.congestion_control, self.w, config.hystart, config.cubic_tcp_friendly)
         # sender
@@ -224,7 +232,7 @@ class TcpConnection:
         self._send_pending(now)
 
     def _transmit(self, seg: Segment, now: float) -> None:
-        fate, arrival = self.forward.transmit(now, seg.end - seg.start + self.header)
+        fate, arrival = self._forward_transmit(now, seg.end - seg.start + self.header)
         seg.sent_s = now
         seg.in_flight = True
         self.pipe += seg.end - seg.start
@@ -273,7 +281,7 @@ class TcpConnection:
                 if self.config.rearm_rto_on_head_resend and seg is self._segs[self._head]:
                     self._arm_rto_restart(now)  # Linux re-arms the timer when it resends the head
                 continue
-            sendable_end = min(self.app_end, self.una + self.config.send_buffer_bytes)
+            sendable_end = min(self.app_end, self.una + self._send_buffer)
             if self.nxt >= sendable_end:
                 return
             length = min(mss, sendable_end - self.nxt)
@@ -432,13 +440,10 @@ class TcpConnection:
         """Mark SACKed segments; then RFC 6675 IsLost. Returns the bytes newly SACKed."""
         segs, head = self._segs, self._head
         newly = 0
-        starts = None
         for start, end in blocks:
             if end <= self.una:
                 continue
-            if starts is None:
-                starts = [s.start for s in segs[head:]]
-            j = head + bisect.bisect_left(starts, start)
+            j = bisect.bisect_left(segs, start, lo=head, key=_segment_start)
             while j < len(segs) and segs[j].end <= end:
                 seg = segs[j]
                 if not seg.sacked:
@@ -456,6 +461,8 @@ class TcpConnection:
         return newly
 
     def _mark_lost_by_sack(self) -> None:
+        """RFC 6675 IsLost, from the top down. Below a segment an earlier pass marked lost (or that
+        was resent since), every un-SACKed segment was marked then: stop there."""
         threshold = self.config.dupack_threshold
         sacked_above = 0
         segs = self._segs
@@ -463,7 +470,9 @@ class TcpConnection:
             seg = segs[i]
             if seg.sacked:
                 sacked_above += 1
-            elif sacked_above >= threshold and not seg.lost and not seg.retransmitted:
+            elif sacked_above >= threshold:
+                if seg.lost or seg.retransmitted:
+                    return
                 self._mark_lost(seg)
 
     # --- receiver --------------------------------------------------------------------------------
@@ -484,11 +493,10 @@ class TcpConnection:
                 self._send_ack(now)
                 return
             self._unacked_segments += 1
-            if self._unacked_segments >= self.config.delayed_ack_segments:
+            if self._unacked_segments >= self._delack_segments:
                 self._send_ack(now)
             elif self._unacked_segments == 1:
-                timeout_s = self.config.delayed_ack_timeout_ms / 1000.0
-                self.q.at(now + timeout_s, self._delack_fired, self._delack_generation)
+                self.q.at(now + self._delack_timeout_s, self._delack_fired, self._delack_generation)
             return
         self._add_block(start, end)
         self._send_ack(now)
