@@ -40,10 +40,13 @@ def test_tcp_grid_against_ns3(bench_report):
     assert all(r["passed"] for r in rows if r["loss"] == 0)  # without loss nothing is random: all agree
 
 
-def _fleet(transport: str, duration_s: float) -> dict:
+def _fleet(transport: str, duration_s: float, lossless: bool = False) -> dict:
     raw = copy.deepcopy(FLEET)
     raw["duration_s"] = duration_s
     raw["link"]["transport"] = transport
+    if lossless:
+        for direction in ("uplink", "downlink"):
+            raw["link"][direction].pop("loss")
     s = scenario_from_dict(raw)
     started = time.process_time()
     out = run_link_only(s)
@@ -61,4 +64,6 @@ def test_tcp_fleet_round_trips_per_second(bench_report):
     RTT leaves CUBIC far below the offered 7.6 Mbit/s: most keyframes are still queued at the end)."""
     message = _fleet("message", 60.0)
     tcp = _fleet("tcp", 60.0)
-    bench_report("tcp_fleet", {"duration_s": 60.0, "agents": FLEET["agents"], "message": message, "tcp": tcp})
+    tcp_lossless = _fleet("tcp", 10.0, lossless=True)  # every keyframe's ~350 segments go through
+    bench_report("tcp_fleet", {"duration_s": 60.0, "agents": FLEET["agents"], "message": message, "tcp": tcp,
+                               "tcp_without_loss_10s": tcp_lossless})

@@ -69,21 +69,23 @@ class Link:
         self.stats = LinkStats()
         self.mtu = config.mtu_bytes
         self.per_packet = config.loss_unit is LossUnit.PACKET
-        self.delay = DelaySampler(
+        # (CPython 3.11 keeps an instance's attributes fast while the class has at most 30 of them:
+        # the delay and loss models are locals, only their draws are kept)
+        delay = DelaySampler(
             config.delay_ms / 1000.0,
             config.jitter_ms / 1000.0,
             config.jitter_distribution,
             config.jitter_correlation,
             component_rng(run_seed, name, "delay"),
         )
-        self.loss = make_loss_model(config.loss, component_rng(run_seed, name, "loss"))
-        lossy = not isinstance(self.loss, NoLossModel)
-        self._lost_packets = self.loss.lost if lossy and self.per_packet else None  # (n packets) -> lost
-        self._lost_message = self.loss.message_losses() if lossy and not self.per_packet else None  # () -> lost
+        loss = make_loss_model(config.loss, component_rng(run_seed, name, "loss"))
+        lossy = not isinstance(loss, NoLossModel)
+        self._lost_packets = loss.lost if lossy and self.per_packet else None  # (n packets) -> lost
+        self._lost_message = loss.message_losses() if lossy and not self.per_packet else None  # () -> lost
         self._corrupt_uniforms = uniform_stream(component_rng(run_seed, name, "corrupt"))
         self._corrupt_rate = config.corrupt_rate
-        self._sample_delay = self.delay.sample if config.jitter_ms > 0 else None
-        self._sample_offset = self.delay.sample_offset if config.jitter_ms > 0 else None  # rate-limited links
+        self._sample_delay = delay.sample if config.jitter_ms > 0 else None
+        self._sample_offset = delay.sample_offset if config.jitter_ms > 0 else None  # rate-limited links
         self._fixed_delay_s = config.delay_ms / 1000.0
         self.outages = outage_windows(config.outages, horizon_s, component_rng(run_seed, name, "outages"))
         self._has_outages = bool(self.outages.size)

@@ -24,6 +24,7 @@ what the network has brought by now.
 import heapq
 import math
 from collections.abc import Mapping
+from functools import partial
 from typing import TYPE_CHECKING
 
 import simpy
@@ -80,9 +81,9 @@ class EdgeUploader:
         self.agent = agent
         self.config = config
         self.uplink = uplink
-        self._stream = stream  # link.transport tcp: copies go into the agent's TCP stream (tcp_transport.py)
-        if stream is not None:
-            self._send = self._send_on_stream  # type: ignore[method-assign]
+        if stream is not None:  # link.transport tcp: copies go into the agent's TCP stream (tcp_transport.py)
+            # (bound here, not kept as an attribute: CPython 3.11 keeps instance attributes fast up to 30)
+            self._send = partial(self._send_on_stream, stream)  # type: ignore[method-assign]
             stream.connect(self._copy_on_stream_arrives)
         self._deliver = cloud.deliver  # (record, payload, corrupted, arrival_s) -> intact ACK's arrival or None
         self.budget_bytes = int(config.budget_mb * 1e6)
@@ -283,12 +284,11 @@ class EdgeUploader:
                 return
         self._watch(deadline, record.seq, attempt)
 
-    def _send_on_stream(self, record: KeyframeRecord, now: float) -> None:
+    def _send_on_stream(self, stream: "AgentStreams", record: KeyframeRecord, now: float) -> None:
         """`_send` over TCP: the copy is written into the stream, which calls
         `_copy_on_stream_arrives` when the cloud has all of it. TCP delivers what it accepted, so the
         attempt's fate is `delivered` (still in flight if the run ends first); the timer is armed."""
-        assert self._stream is not None
-        self._stream.send_keyframe(now, record.size_bytes, (record, record.payload))
+        stream.send_keyframe(now, record.size_bytes, (record, record.payload))
         attempt, deadline = self._attempt_made(record, now, DELIVERED)
         self._watch(deadline, record.seq, attempt)
 
