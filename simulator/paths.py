@@ -6,6 +6,18 @@ from pathlib import Path
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
 
 
+def resolve_input_path(path: str | Path, base_dir: Path | None = None) -> Path:
+    """A path that a user's file names (a trace, a scene, a sequence, a calibration, a vocabulary):
+    absolute as is; relative: beside that file (`base_dir`) if it is there, else under the project root.
+    The one rule for every input path (scenario.py, net/traces.py, world/scene_spec.py)."""
+    path = Path(path)
+    if path.is_absolute():
+        return path
+    if base_dir is not None and (base_dir / path).exists():
+        return base_dir / path
+    return PROJECT_ROOT / path
+
+
 def shared_data_dir() -> Path:
     """Real external data (TUM frames, traces, maps, vocabulary): ../shared/data beside the project."""
     env = os.environ.get("SLAMSIM_SHARED_DATA")

@@ -36,6 +36,7 @@ from simulator.experiment.runner import run_scenario
 from simulator.experiment.scenario import Scenario, SourceKind, load_scenario, read_yaml_mapping, safe_name
 from simulator.output_paths import Replace
 from simulator.system.config import GilbertElliottLoss, LinkConfig, NoLoss, TimeoutMode
+from simulator.system.outcome import RunStatus
 
 log = logging.getLogger(__name__)
 BYTES_PER_MB = 1_000_000
@@ -212,7 +213,7 @@ def evaluate(check: Check, metrics: dict[str, Any], run_status: str, run_dir: Pa
         row.violations.append(f"acked {row.acked} + dropped {row.dropped} != generated {row.generated}")
     if row.duplicates_inserted != 0:
         row.violations.append(f"{row.duplicates_inserted} duplicates inserted")
-    if run_status != "completed":
+    if run_status != RunStatus.COMPLETED:
         row.violations.append(f"run {run_status}")
     row.status = "FAIL" if row.violations else "pass"
     return row

@@ -14,6 +14,7 @@ from simulator.config_errors import validated
 from simulator.config_types import DurationS, NonNegativeDurationS, Seed, StrictModel, in_range
 from simulator.errors import ConfigError
 from simulator.input_files import read_yaml_mapping
+from simulator.paths import resolve_input_path
 from simulator.slam.backend_config import BackendConfig
 from simulator.slam.frontend_config import FrontendConfig
 from simulator.system.config import (
@@ -139,27 +140,20 @@ def set_dotted(data: dict[str, Any], dotted: str, value: Any, where: Path | str 
 
 
 def _resolve_relative_paths(raw: dict[str, Any], base_dir: Path) -> None:
-    """Trace paths are relative to the scenario file, else to the project root."""
-    from simulator.paths import PROJECT_ROOT
-
+    """Trace paths are relative to the scenario file, else to the project root (resolve_input_path)."""
     for direction in ("uplink", "downlink"):
         trace = raw.get("link", {}).get(direction, {}) if isinstance(raw.get("link"), dict) else {}
         if isinstance(trace, dict) and isinstance(trace.get("trace"), dict):
             path = trace["trace"].get("path")
-            if isinstance(path, str) and not Path(path).is_absolute():
-                candidate = base_dir / path
-                trace["trace"]["path"] = str(candidate if candidate.exists() else PROJECT_ROOT / path)
+            if isinstance(path, str):
+                trace["trace"]["path"] = str(resolve_input_path(path, base_dir))
 
 
 def _resolve_data_paths(raw: dict[str, Any], base_dir: Path) -> None:
-    """TUM sequence and calibration paths are relative to the scenario file, else to the project root."""
-    from simulator.paths import PROJECT_ROOT
+    """TUM sequence, calibration and vocabulary paths: as trace paths (resolve_input_path)."""
 
     def resolve(value: Any) -> Any:
-        if isinstance(value, str) and not Path(value).is_absolute():
-            candidate = base_dir / value
-            return str(candidate if candidate.exists() else PROJECT_ROOT / value)
-        return value
+        return str(resolve_input_path(value, base_dir)) if isinstance(value, str) else value
 
     tum = raw.get("tum")
     if isinstance(tum, dict) and isinstance(tum.get("sequences"), list):

@@ -27,8 +27,9 @@ from simulator.errors import SlamsimError
 from simulator.experiment.sweep import SweepPoint
 from simulator.partial_folders import remove_stale_files, remove_stale_partials, temporary_sibling
 from simulator.paths import results_dir
+from simulator.system.outcome import RunStatus
 
-DONE_STATUSES = ("completed", "crashed")
+DONE_STATUSES = (RunStatus.COMPLETED, RunStatus.CRASHED)
 LOCK_FILE = "sweep.lock"
 log = logging.getLogger(__name__)
 

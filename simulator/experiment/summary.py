@@ -110,7 +110,3 @@ def write_summary(frame: pd.DataFrame, root: Path) -> tuple[Path, Path]:
         tmp_parquet.unlink(missing_ok=True)
         tmp_csv.unlink(missing_ok=True)
     return parquet, csv
-
-
-def read_summary(sweep_dir: Path) -> pd.DataFrame:
-    return pd.read_parquet(Path(sweep_dir) / "summary.parquet")

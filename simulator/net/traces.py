@@ -17,15 +17,10 @@ from simulator.errors import DataError
 from simulator.input_files import read_text
 from simulator.net.config import MAX_BANDWIDTH_MBPS, MIN_BANDWIDTH_MBPS, TraceConfig
 from simulator.net.service_curve import MAHIMAHI_OPPORTUNITY_BYTES, MahimahiCurve, PiecewiseRateCurve, ServiceCurve
+from simulator.paths import resolve_input_path
 
 MAX_TRACE_BYTES = 256 * 2**20
 MAX_MAHIMAHI_MS = int(MAX_DURATION_S * 1000)
-
-
-def _resolve(path: Path, base_dir: Path | None) -> Path:
-    if not path.is_absolute() and base_dir is not None and (base_dir / path).exists():
-        return base_dir / path
-    return path
 
 
 def _lines(path: Path, what: str) -> list[tuple[int, str]]:
@@ -88,7 +83,7 @@ def _check_capacity(path: Path, mean_mbps: float, scale: float) -> None:
 
 
 def load_trace_curve(config: TraceConfig, base_dir: Path | None = None) -> ServiceCurve:
-    path = _resolve(config.path, base_dir)
+    path = resolve_input_path(config.path, base_dir)
     if config.format == "mahimahi":
         opportunities = read_mahimahi(path)
         period_s = opportunities[-1] / 1000

@@ -394,12 +394,6 @@ class CloudBackend:
                 n += 1
         return cells, n
 
-    def rebuild_maps(self) -> int:
-        """Re-project every agent's grid from the current optimised poses; returns keyframes integrated."""
-        total = sum(self._rebuild_grid(a)[1] for a in list(self._grids))
-        self._fused_dirty = True
-        return total
-
     def agent_grid(self, agent_id: int) -> OccupancyGrid:
         """The agent's log-odds grid (global frame once anchored, else its own odometry frame); an empty
         grid, not kept, for an agent with none yet (a query creates nothing)."""

@@ -1,4 +1,5 @@
-"""Edge memory terms of eq. 1-2 from real byte counts: M_edge = M_0 + W·m_win + Q_t·m_kf.
+"""Edge memory terms of eq. 1-2 from real byte counts: M_edge = M_0 + W·m_win + Q_t·m_kf (eq. 1 itself is
+summed in one place, system.fabric.EdgeMemory; this module measures the window's share).
 
 - m_win: bytes of one keyframe's share of the sliding-window local map, m_pose + N_points·m_point, as the
   frontend actually holds it (`Frontend.window_bytes()` is the sum over the W keyframes).
@@ -14,11 +15,6 @@ from simulator.slam.local_map import WindowKeyframe
 
 M_POSE_BYTES = 4 * 4 * 8  # float64 4x4 pose
 M_POINT_BYTES = 3 * 4 + 32 + 1  # float32 xyz + ORB descriptor + pyramid level
-
-
-def m_win_estimate(n_feat: int) -> int:
-    """Eq. 2 with this frontend's storage: m_pose + N_feat · m_point [bytes]."""
-    return M_POSE_BYTES + n_feat * M_POINT_BYTES
 
 
 @dataclass(frozen=True)
@@ -38,8 +34,3 @@ class WindowMemory:
             window_bytes=total,
             m_win_bytes=total / len(entries) if entries else 0.0,
         )
-
-
-def edge_memory_bytes(m0_bytes: int, window_bytes: int, queued_packet_bytes: list[int]) -> int:
-    """Eq. 1 with measured terms: M_0 + W·m_win + sum of the queued packets' sizes (Q_t · m_kf)."""
-    return int(m0_bytes + window_bytes + sum(queued_packet_bytes))

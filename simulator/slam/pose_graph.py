@@ -101,9 +101,6 @@ class PoseGraph:
         return gtsam.ISAM2(params)
 
     # ------------------------------------------------------------------------------ building
-    def has_node(self, key: int) -> bool:
-        return key in self._initial
-
     @property
     def n_nodes(self) -> int:
         return len(self._initial)

@@ -28,10 +28,6 @@ class Processor:
         self._last = env.now
         self._token = 0
 
-    @property
-    def active_jobs(self) -> int:
-        return len(self._jobs)
-
     def _rate(self) -> float:
         n = len(self._jobs)
         return 1.0 if n <= self.cores else self.cores / n

@@ -11,8 +11,10 @@ import simpy
 
 from simulator.errors import ConfigError
 from simulator.net.config import LinkConfig, NetworkConfig
-from simulator.rng import component_rng
+from simulator.rng import component_rng, derived_seed
 from simulator.slam.backend import CloudBackend, ProcessReport
+from simulator.slam.backend_config import BackendConfig
+from simulator.slam.frontend_config import FrontendConfig
 from simulator.slam.vocabulary import Vocabulary
 from simulator.system.cloud_server import BackendHost
 from simulator.system.compute import Processor
@@ -61,7 +63,7 @@ class SlamRun:
             self.hosts = {
                 a: BackendHost(
                     env,
-                    CloudBackend(s.backend, vocabulary),
+                    CloudBackend(seeded_backend_config(s), vocabulary),
                     self.edge_cpus[a],
                     cost,
                     s.timing,
@@ -76,7 +78,12 @@ class SlamRun:
         else:
             cloud_cpu = Processor(env, s.cloud.cores, s.cloud.speed, "cloud")
             shared = BackendHost(
-                env, CloudBackend(s.backend, vocabulary), cloud_cpu, cost, s.timing, component_rng(s.seed, "corrupt")
+                env,
+                CloudBackend(seeded_backend_config(s), vocabulary),
+                cloud_cpu,
+                cost,
+                s.timing,
+                component_rng(s.seed, "corrupt"),
             )
             self.hosts = {a: shared for a in range(n)}
             network = s.link
@@ -133,6 +140,27 @@ class SlamRun:
         return env.now
 
 
+def opencv_seed(run_seed: int, *names: str) -> int:
+    """A component's seed for cv2.setRNGSeed (a C int): < 2^30, so the frontend's seed + frame index fits."""
+    return derived_seed(run_seed, *names) >> 2
+
+
+def seeded_frontend_config(spec: SystemSpec) -> FrontendConfig:
+    """The frontend settings with OpenCV's RANSAC seed derived from the run seed (unless the scenario
+    sets `frontend.rng_seed`): the same run seed gives the same frontend, another seed another draw."""
+    if "rng_seed" in spec.frontend.model_fields_set:
+        return spec.frontend
+    return spec.frontend.model_copy(update={"rng_seed": opencv_seed(spec.seed, "frontend", "ransac")})
+
+
+def seeded_backend_config(spec: SystemSpec) -> BackendConfig:
+    """The backend settings with the loop closure's RANSAC seed derived from the run seed (unless the
+    scenario sets `backend.seed`)."""
+    if "seed" in spec.backend.model_fields_set:
+        return spec.backend
+    return spec.backend.model_copy(update={"seed": opencv_seed(spec.seed, "backend", "ransac")})
+
+
 def duplicate_rows(backend: CloudBackend, agent: int) -> int:
     """Rows of the backend's keyframe database repeating one of `agent`'s seqs (0 unless the
     insert-once rule broke): the cloud counts duplicates against its own database."""
@@ -146,7 +174,7 @@ def run_slam_system(spec: SystemSpec, base_dir: Path | None = None, work_dir: Pa
     go into `work_dir` if given."""
     started = time.perf_counter()
     dirs = sequence_dirs(spec, base_dir)
-    replays = frontend_replays(dirs, spec.frontend)
+    replays = frontend_replays(dirs, seeded_frontend_config(spec))
     vocabulary = run_vocabulary(spec, dirs)
     run = SlamRun(spec, replays, vocabulary)
     end_s = run.run()

@@ -159,14 +159,6 @@ def write_sequence_index(job: AgentJob, directory: Path) -> None:
     write_index(directory, stamps, poses, job.camera.intrinsics(), base_T_cam, title)
 
 
-def render_sequence(job: AgentJob, directory: Path, report: Callable[[int], None] | None = None) -> int:
-    """Render a whole agent into `directory` (TUM RGB-D layout) in this process; returns the frames."""
-    prepare_sequence_dir(directory)
-    n = render_chunk(FrameChunk(job, 0, job.n_frames, directory), report)
-    write_sequence_index(job, directory)
-    return n
-
-
 def _split(n_frames: int, parts: int) -> list[tuple[int, int]]:
     edges = [round(i * n_frames / parts) for i in range(parts + 1)]
     return [(a, b) for a, b in itertools.pairwise(edges) if b > a]

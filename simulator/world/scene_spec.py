@@ -15,7 +15,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from simulator.config_errors import validated
 from simulator.errors import ConfigError
 from simulator.input_files import read_yaml
-from simulator.paths import PROJECT_ROOT
+from simulator.paths import PROJECT_ROOT, resolve_input_path
 
 WORLDS_DIR = PROJECT_ROOT / "scenarios" / "worlds"
 
@@ -110,10 +110,7 @@ def resolve_scene_path(scene: str, base_dir: Path | None = None) -> Path:
     """A scene name (`basic`) -> `scenarios/worlds/basic.yaml`; a path is taken as is (relative to
     `base_dir` if given, e.g. the scenario file's folder)."""
     if scene.endswith((".yaml", ".yml")) or "/" in scene:
-        path = Path(scene)
-        if not path.is_absolute() and base_dir is not None and (base_dir / path).is_file():
-            path = base_dir / path
-        return path
+        return resolve_input_path(scene, base_dir)
     return WORLDS_DIR / f"{scene}.yaml"
 
 

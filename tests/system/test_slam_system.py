@@ -66,9 +66,10 @@ def test_local_mode_backend_takes_cores_from_tracking(tmp_path):
     """Table 1's mechanism: on one core, the local backend's jobs slow the frames they overlap."""
     from simulator.system.cost_model import load_cost_model
     from simulator.system.replay_cache import frontend_replay
+    from simulator.system.slam_run import seeded_frontend_config
 
     scenario = load_scenario(TUM)
-    replay = frontend_replay(scenario.tum.sequences[0], scenario.frontend, 0)
+    replay = frontend_replay(scenario.tum.sequences[0], seeded_frontend_config(scenario), 0)
     cost = load_cost_model()
     host_ms = [cost.tracking.seconds(replay.frame_work(i)) * 1e3 for i in range(replay.n_frames)]
     speed = max(host_ms) / (1000 / 30 * 0.9)  # alone, every frame is tracked before the next one arrives
@@ -97,3 +98,16 @@ def test_lossy_link_still_delivers_every_keyframe_once(tmp_path):
     m = run.metrics
     assert m["retransmissions"] > 0 and m["malformed_rejected"] > 0 and m["decode_errors"] == m["malformed_rejected"]
     assert m["keyframes_inserted"] == m["keyframes_generated"] and m["duplicates_inserted"] == 0
+
+
+def test_slam_seeds_come_from_the_run_seed():
+    """OpenCV's RANSAC seeds of the frontend and the loop closure derive from the run seed (one
+    generator per component, simulator/rng.py) unless the scenario sets them."""
+    from simulator.system.slam_run import opencv_seed, seeded_backend_config, seeded_frontend_config
+
+    one, two = load_scenario(TUM, seed=1), load_scenario(TUM, seed=2)
+    assert seeded_frontend_config(one).rng_seed == opencv_seed(1, "frontend", "ransac")
+    assert seeded_frontend_config(one).rng_seed != seeded_frontend_config(two).rng_seed
+    assert seeded_backend_config(one).seed == opencv_seed(1, "backend", "ransac") != seeded_backend_config(two).seed
+    fixed = load_scenario(TUM, overrides={"frontend.rng_seed": 7, "backend.seed": 9}, seed=2)
+    assert seeded_frontend_config(fixed).rng_seed == 7 and seeded_backend_config(fixed).seed == 9

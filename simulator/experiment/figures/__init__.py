@@ -11,6 +11,7 @@ from simulator.experiment.figures.queues import queue_figures
 from simulator.experiment.figures.tcp import figure_tcp_conditions, figure_tcp_mathis
 from simulator.experiment.tables import table_1, table_5, table_6
 from simulator.output_paths import RESULTS_INDEX_HEADER, RESULTS_INDEX_MARKER, check_results_root
+from simulator.system.outcome import RunStatus
 
 log = logging.getLogger(__name__)
 
@@ -78,8 +79,9 @@ def write_index(path: Path, refs: list[FigureRef], sweeps: list[SweepData], note
               "|---|---|---|---|---|---|---|"]
     for s in sweeps:
         status = s.summary["status"].value_counts()
-        lines.append(f"| {s.name} | {s.experiment} | {len(s.summary)} | {status.get('completed', 0)} | "
-                     f"{status.get('crashed', 0)} | {status.get('failed', 0)} | {'yes' if s.link_only else 'no'} |")
+        completed, crashed = status.get(RunStatus.COMPLETED, 0), status.get(RunStatus.CRASHED, 0)
+        lines.append(f"| {s.name} | {s.experiment} | {len(s.summary)} | {completed} | "
+                     f"{crashed} | {status.get('failed', 0)} | {'yes' if s.link_only else 'no'} |")
     found = findings(sweeps)
     if found:
         lines += ["", "## Trends, ours against the paper's", ""] + [f"- {f}" for f in found]

@@ -15,10 +15,12 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from simulator.system.outcome import RunStatus
+
 log = logging.getLogger(__name__)
 
 LINK_ONLY_NOTE = "n/a (link-only)"
-DONE = ("completed", "crashed")
+DONE = (RunStatus.COMPLETED, RunStatus.CRASHED)
 
 
 @dataclass(frozen=True)
