@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 SCENARIO ?= scenarios/basic_2agents.yaml
 
-.PHONY: run test lint bench figures clean-cache install
+.PHONY: run test lint bench figures clean-cache install fuzz
 
 $(STAMP): pyproject.toml requirements/constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -24,6 +24,11 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check simulator tests benchmarks
 	$(VENV)/bin/mypy
 	$(VENV)/bin/lint-imports --no-cache --config pyproject.toml
+
+# the fuzz suite of tests/fuzz with FUZZ_SCALE times the examples `make test` runs, random instead of fixed
+FUZZ_SCALE ?= 30
+fuzz: $(STAMP)
+	SLAMSIM_FUZZ_SCALE=$(FUZZ_SCALE) $(PY) -m pytest tests/fuzz -q -p no:cacheprovider --hypothesis-show-statistics
 
 bench: $(STAMP)
 	$(PY) -m pip install --quiet --disable-pip-version-check -c requirements/constraints.txt -e '.[dev,peer]' \

@@ -28,6 +28,9 @@ _TYPE_MESSAGES = {
     "tuple_type": "must be a list",
     "missing": "is required",
     "finite_number": "must be a finite number",
+    "path_type": "must be a file path (text)",
+    "int_parsing_size": "must be an integer of at most 4,300 digits",
+    "string_too_long": "is too long",
 }
 
 _BOUND_MESSAGES = {
@@ -110,10 +113,19 @@ def shown_value(value: Any) -> str:
     return text[: MAX_SHOWN_CHARS - 3] + "..."
 
 
+def printable(text: object) -> str:
+    """`text` with newlines, NUL and other control characters escaped (a key or file name from the
+    input must not break the one-line error)."""
+    value = str(text)
+    return value if value.isprintable() else repr(value)[1:-1]
+
+
 def format_error(file: Path | str, root: type[BaseModel], error: dict[str, Any], prefix: tuple[Any, ...] = ()) -> str:
     loc = tuple(error.get("loc", ()))
     kind = error.get("type", "")
     shown, _ = resolve_location(root, loc)
+    shown = [printable(part) for part in shown]
+    file = printable(file)
     path = ".".join(str(p) for p in (*prefix, *shown)) if (prefix or shown) else "(top level)"
     if kind == "extra_forbidden":
         key = shown[-1] if shown else "?"
@@ -136,6 +148,8 @@ def format_error(file: Path | str, root: type[BaseModel], error: dict[str, Any],
     elif kind in ("literal_error", "enum"):
         expected = error.get("ctx", {}).get("expected", "")
         message = f"must be one of {expected}"
+    elif kind == "union_tag_not_found":
+        message = f"must be a mapping with a {error.get('ctx', {}).get('discriminator', 'kind')} key"
     elif kind == "union_tag_invalid":
         ctx = error.get("ctx", {})
         message = f"{ctx.get('discriminator', 'kind')} must be one of {ctx.get('expected_tags', '')}"
@@ -152,7 +166,7 @@ def format_error(file: Path | str, root: type[BaseModel], error: dict[str, Any],
         message = f"must have at most {n:,} item{'s' if n != 1 else ''}"
     elif kind in ("too_short", "too_long"):
         message = "has the wrong number of items"
-    if message.startswith(("must", "is ", "has ")) and kind != "union_tag_invalid":
+    if message.startswith(("must", "is ", "has ")) and kind not in ("union_tag_invalid",):
         text = f"{file}: {path} {message}"
         if kind != "missing" and "input" in error:
             text += f", got {shown_value(error['input'])}"
@@ -169,7 +183,7 @@ def format_validation_error(
     """One line: the first few problems, each naming its key and value, then how many more.
     `prefix`: the keys above `root` in the file (a section validated on its own, e.g. ("world",))."""
     errors = exc.errors()
-    file_prefix = f"{file}: "
+    file_prefix = f"{printable(file)}: "
     shown = [format_error(file, root, dict(e), prefix) for e in errors[:SHOWN_ERRORS]]
     line = "; ".join([shown[0], *(m.removeprefix(file_prefix) for m in shown[1:])])
     return line if len(errors) <= SHOWN_ERRORS else f"{line} (and {len(errors) - SHOWN_ERRORS} more)"

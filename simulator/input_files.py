@@ -10,6 +10,7 @@ graphs, sequence lists): whatever is in them ends as one line naming the file, n
 - `check_finite`: NaN and infinity (`.inf`, `1e400`) anywhere in a document name their key path
   (`bad.yaml: link.uplink.bandwidth_mbps must be a finite number, got inf`).
 - `read_json`: the same for JSON files (nesting, decoding, non-finite numbers).
+- `text_lines`, `finite_numbers`: line-based formats (traces, g2o graphs, TUM lists) name `file:line`.
 - `os_error_message`: an OSError (read-only, full, over-long path ...) as one line.
 
 Every function raises the `error` class it is given (ConfigError for configuration, DataError for
@@ -81,6 +82,28 @@ def decode_text(data: bytes, source: Path | str, *, error: type[SlamsimError] = 
 
 def read_text(path: Path | str, *, error: type[SlamsimError] = ConfigError, max_bytes: int = MAX_TEXT_BYTES) -> str:
     return decode_text(read_bytes(path, error=error, max_bytes=max_bytes), path, error=error)
+
+
+def text_lines(
+    path: Path | str, *, error: type[SlamsimError] = ConfigError, max_bytes: int = MAX_TEXT_BYTES, comment: str = ""
+) -> list[tuple[int, str]]:
+    """(line number, stripped text) of every line that is not blank (nor a `comment` line), for the
+    line-based formats (traces, g2o graphs, TUM lists): a reader then names `path:line` in its errors."""
+    text = read_text(path, error=error, max_bytes=max_bytes)
+    lines = ((n, line.strip()) for n, line in enumerate(text.splitlines(), start=1))
+    return [(n, line) for n, line in lines if line and not (comment and line.startswith(comment))]
+
+
+def finite_numbers(fields: list[str], where: str, what: str, *, error: type[SlamsimError] = ConfigError) -> list[float]:
+    """The fields of one line as finite floats, or `where: expected <what>, got '<line>'` (NaN, inf,
+    1e400 and text are all refused, naming the line)."""
+    try:
+        values = [float(f) for f in fields]
+    except ValueError:
+        values = []
+    if not values or not all(math.isfinite(v) for v in values):
+        raise error(f"{where}: expected {what} (finite numbers), got {' '.join(fields)[:60]!r}")
+    return values
 
 
 class _YamlLimit(yaml.YAMLError):
@@ -171,7 +194,12 @@ def _where(source: Path | str, mark: yaml.Mark | None) -> str:
 
 def parse_yaml(text: str, source: Path | str, *, error: type[SlamsimError] = ConfigError) -> Any:
     """The document in `text`, through the bounded loader; errors name `source` and the line."""
-    loader = _BoundedSafeLoader(text)
+    try:
+        loader = _BoundedSafeLoader(text)
+    except yaml.reader.ReaderError as exc:  # a control character: YAML refuses the text as a whole
+        line = text.count("\n", 0, exc.position) + 1
+        column = exc.position - (text.rfind("\n", 0, exc.position) + 1) + 1
+        raise error(f"{source}:{line}:{column}: a character YAML does not allow (U+{exc.character:04X})") from None
     try:
         return loader.get_single_data()
     except _YamlLimit as exc:
@@ -194,7 +222,8 @@ def key_path(keys: tuple[Any, ...]) -> str:
     """("link", "uplink", "outages", "windows_s", 0, 1) -> link.uplink.outages.windows_s[0][1]"""
     text = ""
     for key in keys:
-        text += f"[{key}]" if isinstance(key, int) else (f".{key}" if text else str(key))
+        shown = str(key) if str(key).isprintable() else repr(str(key))[1:-1]  # no newline in a one-line error
+        text += f"[{key}]" if isinstance(key, int) else (f".{shown}" if text else shown)
     return text or "(top level)"
 
 

@@ -38,7 +38,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
             return int(args.handler(args) or 0)
     except SlamsimError as exc:
-        print(f"{command}: error: {exc}", file=sys.stderr)
+        print(f"{command}: error: {' '.join(str(exc).splitlines())}", file=sys.stderr)  # one line, whatever it quotes
         return 2
     except OSError as exc:  # a read-only, full or missing place: the path and the reason, no traceback
         from simulator.input_files import os_error_message

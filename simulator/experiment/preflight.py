@@ -9,7 +9,8 @@ killed, growing by gigabytes a minute. The estimate counts what a run keeps unti
   outage windows (16 B each), on top of the interpreter and libraries (270 MB). Measured here with
   `/usr/bin/time -v slamsim run`: 100 agents x 600 / 1800 s at 1.9 Hz, 5 % loss (114,000 / 342,000
   keyframes): 443 / 702 MB max RSS; 5,000 / 20,000 agents x 2 s: 642 / 1,672 MB; 2 agents x 600 s:
-  273 MB. Events are about 4 per keyframe plus the samples and outage windows.
+  273 MB. Events are about 4 per keyframe plus the samples, outage windows and an upper bound of the
+  retransmission timeouts (agents x window x horizon / T_ack, or keyframes x max_retries).
 - rendered worlds: frames = agents x duration_s x camera.rate_hz; each is rendered once (about 14
   frames/s on this 2-core machine), cached (0.68 MB at 640x480) and run through the frontend. Their
   memory is not estimated (the frame limit bounds it); TUM runs are bounded by their sequences.
@@ -44,6 +45,7 @@ class RunEstimate:
     events: float
     memory_bytes: float
     rendered_frames: float = 0.0  # world source
+    hint: str = "shorten duration_s, lower the rate or agents"  # what to change (the largest cost)
 
 
 def _count(n: float) -> str:
@@ -88,7 +90,28 @@ def estimate(scenario: Scenario) -> RunEstimate:
         BASE_BYTES + keyframes * BYTES_PER_KEYFRAME + agents * BYTES_PER_AGENT + samples * BYTES_PER_LINK_SAMPLE
         + windows * BYTES_PER_OUTAGE_WINDOW
     )
-    return RunEstimate(keyframes, keyframes * EVENTS_PER_KEYFRAME + samples + windows, memory)
+    causes = {
+        "shorten duration_s, lower the rate or agents": keyframes * EVENTS_PER_KEYFRAME,
+        "raise output.timeseries_interval_s or shorten the run": samples,
+        "raise the random outages' mean_on_s / mean_off_s": windows,
+        "raise protocol.ack_timeout_ms (or set max_retries)": _timeouts(scenario),
+    }
+    hint = max(causes, key=lambda k: causes[k])
+    return RunEstimate(keyframes, sum(causes.values()), memory, hint=hint)
+
+
+def _timeouts(scenario: Scenario) -> float:
+    """At most how many retransmission timeouts can fire: every in-flight keyframe times out at
+    most once per T_ack over the run (no backoff assumed), and at most max_retries times. Tiny
+    timeouts (`ack_timeout_ms: 1e-9` on a lossy link) would otherwise run trillions of events."""
+    protocol = scenario.protocol
+    horizon_s = scenario.duration_s + scenario.drain_s
+    per_slot = horizon_s / (protocol.ack_timeout_ms / 1000)
+    bound = scenario.agents * protocol.window * per_slot
+    if protocol.max_retries is not None:
+        keyframes = scenario.agents * (scenario.synthetic.rate_hz * scenario.duration_s + 1)
+        bound = min(bound, keyframes * protocol.max_retries)
+    return bound
 
 
 def check_run_size(scenario: Scenario, source: object, allow_large: bool = False) -> RunEstimate:
@@ -110,6 +133,6 @@ def check_run_size(scenario: Scenario, source: object, allow_large: bool = False
         return cost
     raise ConfigError(
         f"{source}: too large to run: about {' and '.join(over)}, from {_count(cost.keyframes)} keyframes of "
-        f"{scenario.agents:,} agents over {_count(scenario.duration_s)} s; shorten duration_s, lower the rate or "
-        "agents, or pass --allow-large to run it anyway"
+        f"{scenario.agents:,} agents over {_count(scenario.duration_s)} s; {cost.hint}, or pass --allow-large to "
+        "run it anyway"
     )

@@ -55,7 +55,9 @@ class MahimahiCurve:
         return self.opportunities_ms.size * self.bytes_per_opportunity / (self.period_ms / 1000.0)
 
     def bytes_by(self, t_s: float) -> float:
-        t_ms = t_s * 1000.0
+        # to the nanosecond: time_for returns k / 1000, whose product with 1000 may fall just short of k
+        # (1035.888 * 1000 = 1035887.9999999999), which would leave out the opportunity at k itself
+        t_ms = round(t_s * 1000.0, 6)
         cycles, rest = divmod(t_ms, self.period_ms)
         count = int(cycles) * self.opportunities_ms.size + int(
             np.searchsorted(self.opportunities_ms, rest, side="right")

@@ -7,14 +7,13 @@ before), and a trace whose capacity (times `trace.scale`) lies outside the bandw
 `link.*.bandwidth_mbps`: an all-zero trace never delivers, a 1e-300 Mbit/s one never finishes.
 """
 
-import math
 from pathlib import Path
 
 import numpy as np
 
 from simulator.config_types import MAX_DURATION_S, format_bound
 from simulator.errors import DataError
-from simulator.input_files import read_text
+from simulator.input_files import finite_numbers, text_lines
 from simulator.net.config import MAX_BANDWIDTH_MBPS, MIN_BANDWIDTH_MBPS, TraceConfig
 from simulator.net.service_curve import MAHIMAHI_OPPORTUNITY_BYTES, MahimahiCurve, PiecewiseRateCurve, ServiceCurve
 from simulator.paths import resolve_input_path
@@ -27,8 +26,7 @@ def _lines(path: Path, what: str) -> list[tuple[int, str]]:
     """(line number, stripped text) of every non-blank line."""
     if not path.exists():
         raise DataError(f"cannot read {what} {path}: No such file or directory")
-    text = read_text(path, error=DataError, max_bytes=MAX_TRACE_BYTES)
-    return [(n, line.strip()) for n, line in enumerate(text.splitlines(), start=1) if line.strip()]
+    return text_lines(path, error=DataError, max_bytes=MAX_TRACE_BYTES)
 
 
 def read_mahimahi(path: Path) -> np.ndarray:
@@ -56,12 +54,9 @@ def read_pensieve(path: Path) -> tuple[np.ndarray, np.ndarray]:
     rates: list[float] = []
     for lineno, line in _lines(path, "throughput trace"):
         fields = line.split()
-        try:
-            t, rate = float(fields[0]), float(fields[1])
-        except (ValueError, IndexError):
-            raise DataError(f"{path}:{lineno}: expected `time_s throughput_mbps`, got {line[:40]!r}") from None
-        if not (math.isfinite(t) and math.isfinite(rate)):
-            raise DataError(f"{path}:{lineno}: time and throughput must be finite numbers, got {line[:40]!r}")
+        if len(fields) < 2:
+            raise DataError(f"{path}:{lineno}: expected `time_s throughput_mbps`, got {line[:40]!r}")
+        t, rate = finite_numbers(fields[:2], f"{path}:{lineno}", "`time_s throughput_mbps`", error=DataError)
         if rate < 0:
             raise DataError(f"{path}:{lineno}: throughput must be >= 0 Mbit/s, got {fields[1]}")
         if times and t <= times[-1]:

@@ -223,8 +223,10 @@ def _check_header_values(h: int, w: int, iw: int, ih: int, floats: tuple[float, 
     if not (fx > 0 and fy > 0 and depth_factor > 0):
         raise PacketError(f"implausible intrinsics: fx {fx}, fy {fy}, depth_factor {depth_factor} (must be > 0)")
     rotation = pose[:3, :3]
-    if np.abs(pose[3] - (0.0, 0.0, 0.0, 1.0)).max() > POSE_TOLERANCE or (
-        np.abs(rotation @ rotation.T - np.eye(3)).max() > POSE_TOLERANCE
+    if (
+        np.abs(pose[3] - (0.0, 0.0, 0.0, 1.0)).max() > POSE_TOLERANCE
+        or np.abs(rotation).max() > 1.0 + POSE_TOLERANCE  # (a rotation's entries are within [-1, 1])
+        or np.abs(rotation @ rotation.T - np.eye(3)).max() > POSE_TOLERANCE
     ):
         raise PacketError("the pose is not a rigid transform (rotation not orthonormal or last row not 0 0 0 1)")
 

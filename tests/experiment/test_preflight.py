@@ -21,14 +21,17 @@ BASE = {"name": "big", "duration_s": 60}
 
 
 @pytest.mark.parametrize(("changes", "message"), [
-    ({"duration_s": 1e9}, r"big.yaml: too large to run: about 4,534 GB of memory \(limit 8 GB\) and 1.72e10 events "
-                          r"\(limit 1e9\), from 3.8e9 keyframes of 2 agents over 1e9 s; .* or pass --allow-large"),
+    ({"duration_s": 1e9}, r"big.yaml: too large to run: about 4,534 GB of memory \(limit 8 GB\) and 2.52e10 events "
+                          r"\(limit 1e9\), from 3.8e9 keyframes of 2 agents over 1e9 s; shorten duration_s, lower the "
+                          r"rate or agents, or pass --allow-large to run it anyway$"),
+    ({"protocol": {"ack_timeout_ms": 1e-6, "max_timeout_ms": 1e-6}},
+     r"about 7.2e11 events \(limit 1e9\), from 230 keyframes .*; raise protocol.ack_timeout_ms \(or set max_retries\)"),
     ({"synthetic": {"rate_hz": 1e6}}, r"about 136 GB of memory \(limit 8 GB\), from 1.2e8 keyframes of 2 agents"),
     ({"agents": 1_000_000}, r"about 210 GB of memory \(limit 8 GB\), from 1.15e8 keyframes of 1,000,000 agents"),
     ({"output": {"timeseries_interval_s": 0.001}, "duration_s": 1e6},
-     r"GB of memory \(limit 8 GB\) and 1e9 events|GB of memory \(limit 8 GB\)"),
+     r"events \(limit 1e9\).*; raise output.timeseries_interval_s or shorten the run"),
     ({"link": {"uplink": {"outages": {"random": {"mean_on_s": 1e-6, "mean_off_s": 1e-6}}}}, "duration_s": 1e5},
-     r"events \(limit 1e9\)"),
+     r"events \(limit 1e9\).*; raise the random outages' mean_on_s / mean_off_s"),
     ({"source": "world", "duration_s": 20000, "world": {"scene": "basic", "robots": [{"waypoints_m": [[1, 1], [3, 1]]}]}},
      r"about 200,000 rendered frames \(limit 100,000; about 4.0 h to render and 136 GB of frame cache\)"),
 ])

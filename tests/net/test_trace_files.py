@@ -17,9 +17,9 @@ def load(tmp_path, fmt, text, scale=1.0):
 @pytest.mark.parametrize(("fmt", "text", "message"), [
     ("pensieve", "0 0\n1 0\n2 0\n", r"t.trace: mean capacity 0 Mbit/s .* every rate is 0, the trace never delivers$"),
     ("pensieve", "0 5\n1 -2\n", r"t.trace:2: throughput must be >= 0 Mbit/s, got -2$"),
-    ("pensieve", "0 5\nnan 2\n", r"t.trace:2: time and throughput must be finite numbers, got 'nan 2'$"),
-    ("pensieve", "0 inf\n1 2\n", r"t.trace:1: time and throughput must be finite numbers"),
-    ("pensieve", "0 5\n1 1e400\n", r"t.trace:2: time and throughput must be finite numbers"),
+    ("pensieve", "0 5\nnan 2\n", r"t.trace:2: expected `time_s throughput_mbps` \(finite numbers\), got 'nan 2'$"),
+    ("pensieve", "0 inf\n1 2\n", r"t.trace:1: expected `time_s throughput_mbps` \(finite numbers\)"),
+    ("pensieve", "0 5\n1 1e400\n", r"t.trace:2: expected `time_s throughput_mbps` \(finite numbers\)"),
     ("pensieve", "0 5\n0 6\n", r"t.trace:2: times must increase, 0 follows 0.0$"),
     ("pensieve", "0 5\n1\n", r"t.trace:2: expected `time_s throughput_mbps`, got '1'$"),
     ("pensieve", "0 5\n", r"t.trace: needs >= 2 rows of `time_s throughput_mbps`, got 1$"),
