@@ -49,21 +49,12 @@ class DelaySampler:
         self._last_u = 0.5
         if jitter_s > 0 and distribution is JitterDistribution.UNIFORM and not correlation:
             # the common case: the same formula as sample() below, computed a block of draws at a time
-            # (a link uses either `sample` or `sample_offset`, so the two streams never share draws)
             self.sample = uniform_stream(rng, self._uniform_block)  # type: ignore[method-assign]
-            self.sample_offset = uniform_stream(rng, self._uniform_offset_block)  # type: ignore[method-assign]
         else:
             self._uniforms: UniformStream = uniform_stream(rng)
 
     def _uniform_block(self, u: np.ndarray) -> np.ndarray:
         return np.maximum(self.delay_s + self.jitter_s * (2.0 * u - 1.0), 0.0)
-
-    def _uniform_offset_block(self, u: np.ndarray) -> np.ndarray:
-        return self._uniform_block(u) - self.delay_s
-
-    def sample_offset(self) -> float:
-        """The next delay minus the base delay (the jitter part, after clamping at zero)."""
-        return self.sample() - self.delay_s
 
     def sample(self) -> float:
         if self.jitter_s == 0.0:

@@ -5,11 +5,12 @@ over the link's service curve (bandwidth, trace, outages), then propagation dela
 loss and corruption. Without a rate limit, jitter larger than the spacing reorders messages.
 With one, netem's rule holds (Linux >= 4.15, `sch_netem.c` since "netem: fix delay calculation in
 rate extension"): send_time = max(now + delay, last_send_time) + tx_time, so order is kept and
-consecutive arrivals are at least one transmission time apart. In service-curve terms: a message
-meets the bottleneck after its jitter offset (its delay minus the base delay), never before the
-message sent before it, is served FIFO over the curve, and then takes the base delay; for a
-constant rate this is exactly netem's formula, and without jitter it is Mahimahi's order
-(`mm-delay` outside `mm-link`: the link, then the delay).
+consecutive arrivals are at least one transmission time apart. In service-curve terms: with
+jitter, a message meets the bottleneck after its jittered delay (netem's order: delay, then rate),
+never before the message sent before it, and is served FIFO over the curve (for a constant rate
+exactly netem's formula; a message never uses capacity from before it was sent); without jitter
+it is Mahimahi's order (`mm-delay` outside `mm-link`: the link, then the delay). On a trace the
+two orders meet the trace's opportunities shifted by the delay.
 The queue limit applies to what waits for the bottleneck (Mahimahi's droptail queue), not to what
 is already propagating. With `loss_unit: message` a message enters the queue whole or not at all
 (the paper's relay node forwards messages); with `loss_unit: packet` its packets are offered one by
@@ -85,8 +86,9 @@ class Link:
         self._corrupt_uniforms = uniform_stream(component_rng(run_seed, name, "corrupt"))
         self._corrupt_rate = config.corrupt_rate
         self._sample_delay = delay.sample if config.jitter_ms > 0 else None
-        self._sample_offset = delay.sample_offset if config.jitter_ms > 0 else None  # rate-limited links
         self._fixed_delay_s = config.delay_ms / 1000.0
+        # a rate-limited link adds the delay after the bottleneck only without jitter (module docstring)
+        self._delay_after_s = 0.0 if config.jitter_ms > 0 else self._fixed_delay_s
         self.outages = outage_windows(config.outages, horizon_s, component_rng(run_seed, name, "outages"))
         self._has_outages = bool(self.outages.size)
         self.curve = self._service_curve(config, base_dir)
@@ -164,6 +166,12 @@ class Link:
     def backlog_bytes(self, now: float) -> float:
         return self._unserved(now)[0]
 
+    def state_at(self, now: float) -> tuple[float, int, float]:
+        """(backlog bytes, backlog packets, bytes served) at `now`, in one pass over the queue."""
+        unserved_bytes, packets = self._unserved(now)
+        served = self.stats.bytes_admitted - unserved_bytes if self.curve is not None else 0.0
+        return unserved_bytes, packets, served
+
     def backlog_packets(self, now: float) -> int:
         return self._unserved(now)[1]
 
@@ -212,11 +220,11 @@ class Link:
         mtu = self.mtu
         n_packets = (size_bytes + mtu - 1) // mtu or 1
         rate = self._constant_rate
-        offset = self._sample_offset
-        if offset is None:
+        sample = self._sample_delay
+        if sample is None:
             joined = now
-        else:  # netem: the jitter offset before the bottleneck, in the order sent
-            joined = now + offset()
+        else:  # netem: the jittered delay before the rate limit, in the order sent
+            joined = now + sample()
             if joined < self._joined_s:
                 joined = self._joined_s
         self._joined_s = joined
@@ -232,7 +240,7 @@ class Link:
         )[0] < n_packets:  # (an empty queue that takes the whole message needs no check)
             stats.queue_full += 1
             return QUEUE_FULL, now
-        arrival = self._enqueue(start, size_bytes, n_packets) / rate + self._fixed_delay_s
+        arrival = self._enqueue(start, size_bytes, n_packets) / rate + self._delay_after_s
         lost = self._lost_message
         if lost is not None and lost():
             stats.lost += 1
@@ -247,19 +255,18 @@ class Link:
         mtu = self.mtu
         n_packets = (size_bytes + mtu - 1) // mtu or 1
         curve = self.curve
+        sample = self._sample_delay
         if curve is None:
             departure = self._hold_through_outage(now, n_packets, size_bytes) if self._has_outages else now
             if departure < 0:
                 stats.queue_full += 1
                 return QUEUE_FULL, now
-            sample = self._sample_delay
             arrival = departure + (sample() if sample is not None else self._fixed_delay_s)
         else:
-            offset = self._sample_offset
-            if offset is None:
+            if sample is None:
                 joined = now
-            else:  # netem: the jitter offset before the bottleneck, in the order sent (module docstring)
-                joined = now + offset()
+            else:  # netem: the jittered delay before the rate limit, in the order sent (module docstring)
+                joined = now + sample()
                 if joined < self._joined_s:
                     joined = self._joined_s
             self._joined_s = joined
@@ -279,7 +286,7 @@ class Link:
                         self._enqueue(start, admitted_bytes, admitted)
                     return QUEUE_FULL, now
             end = self._enqueue(start, size_bytes, n_packets)
-            arrival = (end / rate if rate else curve.time_for(end)) + self._fixed_delay_s
+            arrival = (end / rate if rate else curve.time_for(end)) + self._delay_after_s
         if self.per_packet:
             units = n_packets
             lost = self._lost_packets is not None and self._lost_packets(n_packets)

@@ -107,10 +107,11 @@ class NetworkFabric:
             for name, link in links:
                 trace.t_s.append(now)
                 trace.link.append(name)
-                trace.backlog_bytes.append(link.backlog_bytes(now))
-                trace.backlog_packets.append(link.backlog_packets(now))
+                backlog_bytes, backlog_packets, served_bytes = link.state_at(now)
+                trace.backlog_bytes.append(backlog_bytes)
+                trace.backlog_packets.append(backlog_packets)
                 trace.off.append(link.is_off(now))
-                trace.served_bytes.append(link.bytes_served_by(now))
+                trace.served_bytes.append(served_bytes)
             yield self.env.timeout(interval_s)
 
     def all_queues_empty(self) -> bool:
