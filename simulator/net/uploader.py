@@ -271,8 +271,20 @@ class EdgeUploader:
         return attempt, now + self._timeouts[attempt if attempt < _TIMEOUT_STEPS else -1]
 
     def _send(self, record: KeyframeRecord, now: float) -> None:
+        # (`_attempt_made`'s lines, inlined on purpose: the call cost 630 instructions, 1.2 %, of a
+        # link-only fleet round trip; the TCP path, `_send_on_stream`, uses the helper)
+        times = record.attempt_times
+        attempt = len(times)
         fate, arrival = self.uplink.transmit(now, record.size_bytes)
-        attempt, deadline = self._attempt_made(record, now, fate)
+        times.append(now)
+        record.attempt_fates.append(fate)
+        record.in_flight = True
+        self._in_flight += 1
+        stats = self.stats
+        stats.attempts += 1
+        if attempt:
+            stats.retransmissions += 1
+        deadline = now + self._timeouts[attempt if attempt < _TIMEOUT_STEPS else -1]
         if fate is DELIVERED or fate is CORRUPTED:
             if arrival < self._react_at_send_before_s:
                 # an instant cloud that gets this agent's copies in the order sent: its reaction
