@@ -9,8 +9,9 @@ killed, growing by gigabytes a minute. The estimate counts what a run keeps unti
   outage windows (16 B each), on top of the interpreter and libraries (270 MB). Measured here with
   `/usr/bin/time -v slamsim run`: 100 agents x 600 / 1800 s at 1.9 Hz, 5 % loss (114,000 / 342,000
   keyframes): 443 / 702 MB max RSS; 5,000 / 20,000 agents x 2 s: 642 / 1,672 MB; 2 agents x 600 s:
-  273 MB. Events are about 4 per keyframe plus the samples, outage windows and an upper bound of the
-  retransmission timeouts (agents x window x horizon / T_ack, or keyframes x max_retries).
+  273 MB. Events are about 4 per keyframe (plus a segment and an ACK per MSS with `transport: tcp`),
+  the samples, outage windows and an upper bound of the retransmission timeouts (agents x window x
+  horizon / T_ack, or keyframes x max_retries; TCP's RTO at most every min_rto_ms).
 - rendered worlds: frames = agents x duration_s x camera.rate_hz; each is rendered once (about 14
   frames/s on this 2-core machine), cached (0.68 MB at 640x480) and run through the frontend. Their
   memory is not estimated (the frame limit bounds it); TUM runs are bounded by their sequences.
@@ -23,7 +24,7 @@ from dataclasses import dataclass
 
 from simulator.errors import ConfigError
 from simulator.experiment.scenario import Scenario, SourceKind
-from simulator.system.config import LinkConfig
+from simulator.system.config import LinkConfig, Transport
 
 BASE_BYTES = 270e6
 BYTES_PER_KEYFRAME = 1130.0
@@ -90,11 +91,19 @@ def estimate(scenario: Scenario) -> RunEstimate:
         BASE_BYTES + keyframes * BYTES_PER_KEYFRAME + agents * BYTES_PER_AGENT + samples * BYTES_PER_LINK_SAMPLE
         + windows * BYTES_PER_OUTAGE_WINDOW
     )
+    per_keyframe = EVENTS_PER_KEYFRAME
+    if scenario.link.transport is Transport.TCP:  # every segment and its ACK is an event
+        mss = max(1, scenario.link.uplink.mtu_bytes - scenario.link.tcp.header_bytes)
+        per_keyframe += 2 * math.ceil(scenario.synthetic.mean_size_mb * 1e6 / mss)
     causes = {
-        "shorten duration_s, lower the rate or agents": keyframes * EVENTS_PER_KEYFRAME,
+        "shorten duration_s, lower the rate or agents": keyframes * per_keyframe,
         "raise output.timeseries_interval_s or shorten the run": samples,
         "raise the random outages' mean_on_s / mean_off_s": windows,
         "raise protocol.ack_timeout_ms (or set max_retries)": _timeouts(scenario),
+        "raise link.tcp.min_rto_ms": (  # each connection's RTO fires at most every min_rto_ms
+            2 * agents * horizon_s / (scenario.link.tcp.min_rto_ms / 1000)
+            if scenario.link.transport is Transport.TCP else 0.0
+        ),
     }
     hint = max(causes, key=lambda k: causes[k])
     return RunEstimate(keyframes, sum(causes.values()), memory, hint=hint)

@@ -32,6 +32,8 @@ BASE = {"name": "big", "duration_s": 60}
      r"events \(limit 1e9\).*; raise output.timeseries_interval_s or shorten the run"),
     ({"link": {"uplink": {"outages": {"random": {"mean_on_s": 1e-6, "mean_off_s": 1e-6}}}}, "duration_s": 1e5},
      r"events \(limit 1e9\).*; raise the random outages' mean_on_s / mean_off_s"),
+    ({"link": {"transport": "tcp", "tcp": {"min_rto_ms": 1e-6, "initial_rto_ms": 1e-6, "max_rto_ms": 1e-6}}},
+     r"about 3.6e11 events \(limit 1e9\).*; raise link.tcp.min_rto_ms, or pass --allow-large"),
     ({"source": "world", "duration_s": 20000, "world": {"scene": "basic", "robots": [{"waypoints_m": [[1, 1], [3, 1]]}]}},
      r"about 200,000 rendered frames \(limit 100,000; about 4.0 h to render and 136 GB of frame cache\)"),
 ])
