@@ -16,6 +16,7 @@ import numpy as np
 import yaml
 
 from simulator.errors import DataError
+from simulator.input_files import read_yaml
 
 logger = logging.getLogger(__name__)
 
@@ -87,10 +88,7 @@ def _decode_pixels(img: np.ndarray, info: MapInfo) -> np.ndarray:
 def read_map(yaml_path: str | Path) -> OccupancyMap:
     """Load a map_server map (YAML naming a PGM/PNG image relative to itself)."""
     yaml_path = Path(yaml_path)
-    try:
-        meta = yaml.safe_load(yaml_path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise DataError(f"{yaml_path}: cannot read map YAML: {exc}") from exc
+    meta = read_yaml(yaml_path, error=DataError)  # bounded, UTF-8, finite numbers (simulator.input_files)
     if not isinstance(meta, dict):
         raise DataError(f"{yaml_path}: map YAML must be a mapping")
     for key in ("image", "resolution", "origin", "occupied_thresh", "free_thresh"):

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import bisect
 import logging
+import math
 import re
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -33,11 +34,11 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import yaml
 from scipy.spatial.transform import Rotation
 
 from simulator.camera import KINECT_V1_RGB_READOUT_S, TUM_DEFAULT, TUM_FR1, CameraIntrinsics
 from simulator.errors import DataError
+from simulator.input_files import read_text, read_yaml
 
 log = logging.getLogger(__name__)
 
@@ -56,10 +57,7 @@ def read_file_list(path: Path) -> dict[float, list[str]]:
     Commas and tabs count as spaces, `#` lines are skipped, and each line maps its float timestamp to
     the remaining fields.
     """
-    try:
-        text = Path(path).read_text()
-    except OSError as exc:
-        raise DataError(f"cannot read {path}: {exc}") from exc
+    text = read_text(path, error=DataError, max_bytes=MAX_LIST_BYTES)  # UTF-8, a regular file (input_files)
     entries: dict[float, list[str]] = {}
     for lineno, line in enumerate(text.replace(",", " ").replace("\t", " ").splitlines(), start=1):
         if not line or line[0] == "#":
@@ -68,9 +66,12 @@ def read_file_list(path: Path) -> dict[float, list[str]]:
         if len(fields) < 2:
             continue
         try:
-            entries[float(fields[0])] = fields[1:]
+            stamp = float(fields[0])
         except ValueError as exc:
             raise DataError(f"{path}:{lineno}: bad timestamp {fields[0]!r}") from exc
+        if not math.isfinite(stamp):
+            raise DataError(f"{path}:{lineno}: the timestamp must be a finite number, got {fields[0]!r}")
+        entries[stamp] = fields[1:]
     return entries
 
 
@@ -126,10 +127,7 @@ class RgbdFrame:
 
 
 def _intrinsics_from_yaml(path: Path) -> tuple[CameraIntrinsics, np.ndarray | None, np.ndarray | None, float]:
-    try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise DataError(f"cannot read {path}: {exc}") from exc
+    data = read_yaml(path, error=DataError)  # bounded, UTF-8, no NaN / inf intrinsics (input_files)
     if not isinstance(data, dict):
         raise DataError(f"{path}: expected a mapping, got {type(data).__name__}")
     missing = [k for k in _CAMERA_KEYS if k not in data]
@@ -173,6 +171,9 @@ def _is_fr1(directory: Path) -> bool:
     except OSError:
         return False
     return "freiburg1" in head
+
+
+MAX_LIST_BYTES = 256 * 2**20  # rgb.txt, depth.txt, groundtruth.txt
 
 
 class TumSequence:

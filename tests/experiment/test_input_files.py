@@ -3,6 +3,7 @@ every hostile file of issue 18 ends as one line naming file, key and value, fast
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -12,6 +13,7 @@ from simulator.errors import ConfigError, DataError
 from simulator.experiment.runner import simulate
 from simulator.experiment.scenario import config_hash, load_scenario, run_folder_name
 from simulator.input_files import MAX_YAML_DEPTH, read_json, read_yaml
+from simulator.paths import shared_data_dir
 from simulator.rng import MAX_SEED, component_rng
 from simulator.system.cost_model import load_cost_model
 from tests.experiment.helpers import assert_one_line_error
@@ -188,3 +190,27 @@ def test_written_json_never_holds_non_finite_numbers(tmp_path):
     with pytest.raises(ConfigError, match=r"<api>: drain_s must be a finite number, got inf"):
         scenario_from_dict({"name": "t", "duration_s": 1, "drain_s": float("inf")}, "<api>")
     assert json.dumps({"ok": 1}, allow_nan=False)
+
+
+def _tum_copy(tmp_path):
+    source = shared_data_dir() / "tum" / "fr1_desk_9"
+    target = tmp_path / "seq"
+    shutil.copytree(source, target)
+    return target
+
+
+@pytest.mark.parametrize(("file", "content", "message"), [
+    ("rgb.txt", "# rgb\n1305031453.359684 rgb/1305031453.359684.png\ncaf\xe9\n".encode("latin-1"),
+     r"rgb.txt: not UTF-8 text \(byte 0xe9 at line 3, column 4\)"),
+    ("depth.txt", b"nan depth/x.png\n", r"depth.txt:1: the timestamp must be a finite number, got 'nan'"),
+    ("camera.yaml", alias_bomb().encode(), r"camera.yaml: more than 200,000 values once its aliases are expanded"),
+    ("camera.yaml", b"fx: .nan\nfy: 1\ncx: 1\ncy: 1\nwidth: 640\nheight: 480\n", r"camera.yaml: fx must be a finite number"),
+])
+def test_sequence_files_go_through_the_same_door(tmp_path, file, content, message):
+    from simulator.world.tum import TumSequence
+
+    sequence = _tum_copy(tmp_path)
+    (sequence / file).write_bytes(content)
+    with pytest.raises(DataError, match=message) as info:
+        TumSequence(sequence)
+    assert "\n" not in str(info.value)
