@@ -183,12 +183,31 @@ class FileCheck:
 SWEEP_DESCRIPTION_KEYS = frozenset({"name", "experiment", "axes", "points"})
 
 
+def _holds_only_a_sweeps_first_files(path: Path) -> bool:
+    """What a sweep killed before it wrote sweep.json leaves: its lock file (empty or one pid line)
+    and a temporary of sweep.json; nothing of a user's."""
+    try:
+        entries = list(path.iterdir())
+    except OSError:
+        return False
+    for entry in entries:
+        if entry.is_symlink() or not entry.is_file():
+            return False
+        if entry.name == "sweep.lock":
+            text = entry.read_text(errors="replace").strip()
+            if text and not text.isdigit():
+                return False
+        elif not entry.name.startswith(".sweep.json.tmp-"):
+            return False
+    return True
+
+
 def check_sweep_root(path: Path) -> None:
     """`path` may hold a sweep: missing, empty, or a folder with a slamsim sweep.json (a resume)."""
     path = Path(path)
     if not _existing_folder(path, "a sweep folder"):
         return
-    if _is_empty_dir(path):
+    if _is_empty_dir(path) or _holds_only_a_sweeps_first_files(path):
         return
     description = _read_json_object(path / "sweep.json")
     if description is None or not description.keys() >= SWEEP_DESCRIPTION_KEYS:

@@ -173,3 +173,24 @@ def test_record_links_only_over_its_own_links(tmp_path):
     afile.write_text("")
     with pytest.raises(Exception, match="is not a folder"):
         check_link_targets(afile, [0])
+
+
+def test_a_sweep_killed_before_its_sweep_json_resumes_but_a_users_lock_named_file_is_refused(tmp_path):
+    """kill -9 between taking the lock and writing sweep.json leaves sweep.lock (one pid line) and maybe
+    sweep.json's temporary: that folder is the sweep's own. A sweep.lock with other text is not."""
+    sweep_file = tmp_path / "s.yaml"
+    sweep_file.write_text(
+        f"name: tiny\nbase: {BASELINE}\nset: {{duration_s: 2, drain_s: 1}}\n"
+        "axes: {link.uplink.bandwidth_mbps: [100]}\n"
+    )
+    killed = tmp_path / "killed"
+    killed.mkdir()
+    (killed / "sweep.lock").write_text("4242\n")
+    (killed / ".sweep.json.tmp-host-4242").write_text('{"name": ')
+    assert run_sweep(load_sweep(sweep_file), out_dir=killed).executed == 1
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "sweep.lock").write_text("my notes\n")
+    with pytest.raises(OutputPathError, match=r"without a slamsim sweep\.json"):
+        run_sweep(load_sweep(sweep_file), out_dir=foreign)
+    assert tree(foreign) == {"sweep.lock": b"my notes\n"}
