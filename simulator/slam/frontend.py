@@ -204,7 +204,7 @@ class Frontend:
             if relocalized:
                 log.info("frame %d (t=%.3f): relocalized against the window", index, timestamp_s)
 
-        reason = KeyframeReason.none
+        reason = KeyframeReason.NONE
         can_start = int((z > 0).sum()) >= cfg.min_inliers
         if est is not None:
             tracked = True
@@ -225,7 +225,7 @@ class Frontend:
                 self._segment += 1
                 log.warning("frame %d (t=%.3f): tracking lost, starting segment %d", index, timestamp_s, self._segment)
             if can_start:
-                reason = KeyframeReason.first
+                reason = KeyframeReason.FIRST
                 new_segment = self._ever_started
                 self._ever_started = True
                 self._lost_frames = 0
@@ -239,7 +239,7 @@ class Frontend:
 
         self._last_timestamp_s = float(timestamp_s)
         keyframe = None
-        if reason is not KeyframeReason.none:
+        if reason is not KeyframeReason.NONE:
             keyframe = self._make_keyframe(rgb, depth_m, timestamp_s, feats, z, est, work)
         return FrameResult(
             index=index,

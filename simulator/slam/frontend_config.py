@@ -10,17 +10,17 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 class Codec(StrEnum):
     """Keyframe packet compression (the paper uses zlib)."""
 
-    zlib = "zlib"
-    zstd = "zstd"
-    lz4 = "lz4"
-    none = "none"
+    ZLIB = "zlib"
+    ZSTD = "zstd"
+    LZ4 = "lz4"
+    NONE = "none"
 
 
 class DepthEncoding(StrEnum):
     """How the packet stores depth: float32 metres (paper-like size) or uint16 millimetres."""
 
-    float32_m = "float32_m"
-    uint16_mm = "uint16_mm"
+    FLOAT32_M = "float32_m"
+    UINT16_MM = "uint16_mm"
 
 
 class FrontendConfig(BaseModel):
@@ -72,15 +72,15 @@ class FrontendConfig(BaseModel):
     rng_seed: int = 0  # seeds OpenCV's RANSAC RNG (cv2.setRNGSeed) before each solve
 
     # --- keyframe packets ---
-    codec: Codec = Codec.zlib
+    codec: Codec = Codec.ZLIB
     level: int = Field(6, ge=0, le=22)  # codec level (zlib 0-9, zstd 1-22, lz4 0-16)
-    depth_encoding: DepthEncoding = DepthEncoding.float32_m
+    depth_encoding: DepthEncoding = DepthEncoding.FLOAT32_M
 
     @model_validator(mode="after")
     def _check(self) -> FrontendConfig:
         if self.max_depth_m <= self.min_depth_m:
             raise ValueError(f"max_depth_m ({self.max_depth_m}) must exceed min_depth_m ({self.min_depth_m})")
-        limits = {Codec.zlib: (0, 9), Codec.zstd: (1, 22), Codec.lz4: (0, 16), Codec.none: (0, 22)}
+        limits = {Codec.ZLIB: (0, 9), Codec.ZSTD: (1, 22), Codec.LZ4: (0, 16), Codec.NONE: (0, 22)}
         lo, hi = limits[self.codec]
         if not lo <= self.level <= hi:
             raise ValueError(f"level for codec {self.codec.value} must be in [{lo}, {hi}], got {self.level}")

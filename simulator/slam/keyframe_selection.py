@@ -10,11 +10,11 @@ import numpy as np
 
 
 class KeyframeReason(StrEnum):
-    none = "none"
-    first = "first"  # first frame of a segment (start, or after unrecovered tracking loss)
-    translation = "translation"
-    rotation = "rotation"
-    inlier_ratio = "inlier_ratio"
+    NONE = "none"
+    FIRST = "first"  # first frame of a segment (start, or after unrecovered tracking loss)
+    TRANSLATION = "translation"
+    ROTATION = "rotation"
+    INLIER_RATIO = "inlier_ratio"
 
 
 def relative_motion(pose_a: np.ndarray, pose_b: np.ndarray) -> tuple[float, float]:
@@ -34,9 +34,9 @@ class KeyframeRule:
     def decide(self, last_kf_pose: np.ndarray, pose: np.ndarray, inlier_ratio: float) -> KeyframeReason:
         translation, rotation = relative_motion(last_kf_pose, pose)
         if translation > self.translation_m:
-            return KeyframeReason.translation
+            return KeyframeReason.TRANSLATION
         if rotation > self.rotation_deg:
-            return KeyframeReason.rotation
+            return KeyframeReason.ROTATION
         if inlier_ratio < self.tau_track:
-            return KeyframeReason.inlier_ratio
-        return KeyframeReason.none
+            return KeyframeReason.INLIER_RATIO
+        return KeyframeReason.NONE

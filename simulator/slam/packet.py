@@ -67,11 +67,11 @@ MAX_IMAGE_SIDE = 16384
 MAX_KEYPOINTS = 1_000_000
 POSE_TOLERANCE = 1e-6  # of R R^T - I and of the last row (real poses are within 1e-12)
 
-CODEC_IDS = {Codec.none: 0, Codec.zlib: 1, Codec.zstd: 2, Codec.lz4: 3}
+CODEC_IDS = {Codec.NONE: 0, Codec.ZLIB: 1, Codec.ZSTD: 2, Codec.LZ4: 3}
 CODEC_BY_ID = {v: k for k, v in CODEC_IDS.items()}
-DEPTH_IDS = {DepthEncoding.float32_m: 0, DepthEncoding.uint16_mm: 1}
+DEPTH_IDS = {DepthEncoding.FLOAT32_M: 0, DepthEncoding.UINT16_MM: 1}
 DEPTH_BY_ID = {v: k for k, v in DEPTH_IDS.items()}
-DEPTH_BYTES = {DepthEncoding.float32_m: 4, DepthEncoding.uint16_mm: 2}
+DEPTH_BYTES = {DepthEncoding.FLOAT32_M: 4, DepthEncoding.UINT16_MM: 2}
 
 
 @dataclass(frozen=True)
@@ -92,7 +92,7 @@ def payload_size(height: int, width: int, n_keypoints: int, depth_encoding: Dept
     return height * width * (3 + depth_bytes) + n_keypoints * (2 * 4 + 32)
 
 
-def raw_size(kf: Keyframe, depth_encoding: DepthEncoding | str = DepthEncoding.float32_m) -> int:
+def raw_size(kf: Keyframe, depth_encoding: DepthEncoding | str = DepthEncoding.FLOAT32_M) -> int:
     """Uncompressed packet size of a keyframe [bytes]."""
     h, w = kf.rgb.shape[:2]
     return PRELUDE_LEN + HEADER_LEN + payload_size(h, w, len(kf.keypoints_uv), depth_encoding)
@@ -113,11 +113,11 @@ def _check_keyframe(kf: Keyframe) -> tuple[int, int, int]:
 
 
 def _compress(raw: bytes, codec: Codec, level: int) -> bytes:
-    if codec is Codec.none:
+    if codec is Codec.NONE:
         return raw
-    if codec is Codec.zlib:
+    if codec is Codec.ZLIB:
         return zlib.compress(raw, level)
-    if codec is Codec.zstd:
+    if codec is Codec.ZSTD:
         return zstandard.ZstdCompressor(level=level).compress(raw)
     return bytes(lz4.frame.compress(raw, compression_level=level))
 
@@ -125,14 +125,14 @@ def _compress(raw: bytes, codec: Codec, level: int) -> bytes:
 def _decompress(payload: bytes, codec: Codec, raw_len: int) -> bytes:
     """Decompress at most raw_len + 1 bytes; anything but exactly raw_len is an error."""
     try:
-        if codec is Codec.none:
+        if codec is Codec.NONE:
             out = payload
             complete = True
-        elif codec is Codec.zlib:
+        elif codec is Codec.ZLIB:
             d = zlib.decompressobj()
             out = d.decompress(payload, raw_len + 1)
             complete = d.eof and not d.unused_data
-        elif codec is Codec.zstd:
+        elif codec is Codec.ZSTD:
             declared = zstandard.get_frame_parameters(payload).content_size
             if declared != zstandard.CONTENTSIZE_UNKNOWN and declared > raw_len:
                 raise PacketError(f"zstd frame declares {declared} bytes, beyond the header's {raw_len} "
@@ -157,9 +157,9 @@ def _decompress(payload: bytes, codec: Codec, raw_len: int) -> bytes:
 
 def encode_keyframe(
     kf: Keyframe,
-    codec: Codec | str = Codec.zlib,
+    codec: Codec | str = Codec.ZLIB,
     level: int = 6,
-    depth_encoding: DepthEncoding | str = DepthEncoding.float32_m,
+    depth_encoding: DepthEncoding | str = DepthEncoding.FLOAT32_M,
 ) -> bytes:
     """Serialize (and compress) a keyframe into one packet (layout in the module docstring)."""
     codec = Codec(codec)
@@ -171,7 +171,7 @@ def encode_keyframe(
         float(kf.timestamp_s), intr.fx, intr.fy, intr.cx, intr.cy, intr.depth_factor,
         *np.asarray(kf.pose_world_cam, dtype="<f8").reshape(16).tolist(),
     )
-    if depth_encoding is DepthEncoding.float32_m:
+    if depth_encoding is DepthEncoding.FLOAT32_M:
         depth = np.ascontiguousarray(kf.depth_m, dtype="<f4")
     else:
         depth_mm = np.rint(np.nan_to_num(kf.depth_m, nan=0.0, posinf=0.0, neginf=0.0) * 1000.0)
@@ -259,14 +259,14 @@ def decode_keyframe(data: bytes, max_decoded_bytes: int = DEFAULT_MAX_DECODED_BY
     want = payload_size(h, w, n, depth_encoding)
     if raw_len != want:
         raise PacketError(f"payload size {raw_len} does not match the header ({h}x{w} image, {n} keypoints: {want})")
-    if codec is Codec.none and payload_len != raw_len:
+    if codec is Codec.NONE and payload_len != raw_len:
         raise PacketError(f"uncompressed payload is {payload_len} bytes, header declares {raw_len}")
     raw = _decompress(payload, codec, raw_len)
     buf = np.frombuffer(raw, dtype=np.uint8)
     o = 0
     rgb = buf[o : o + h * w * 3].reshape(h, w, 3).copy()
     o += h * w * 3
-    if depth_encoding is DepthEncoding.float32_m:
+    if depth_encoding is DepthEncoding.FLOAT32_M:
         depth = np.frombuffer(raw, dtype="<f4", count=h * w, offset=o).reshape(h, w).astype(np.float32)
         o += h * w * 4
     else:

@@ -101,10 +101,10 @@ def test_relative_motion():
 @pytest.mark.parametrize(
     ("motion", "ratio", "reason"),
     [
-        (pose((0.11, 0, 0)), 0.9, KeyframeReason.translation),
-        (pose((0.05, 0, 0), 10.5), 0.9, KeyframeReason.rotation),
-        (pose((0.05, 0, 0), 5.0), 0.2, KeyframeReason.inlier_ratio),
-        (pose((0.09, 0, 0), 9.9), 0.25, KeyframeReason.none),
+        (pose((0.11, 0, 0)), 0.9, KeyframeReason.TRANSLATION),
+        (pose((0.05, 0, 0), 10.5), 0.9, KeyframeReason.ROTATION),
+        (pose((0.05, 0, 0), 5.0), 0.2, KeyframeReason.INLIER_RATIO),
+        (pose((0.09, 0, 0), 9.9), 0.25, KeyframeReason.NONE),
     ],
 )
 def test_keyframe_rule(motion, ratio, reason):
@@ -181,7 +181,7 @@ def test_unrelated_view_starts_a_marked_new_segment(shared_data):
     assert [r.tracked for r in out] == [False, False, False]
     assert [r.new_segment for r in out] == [False, False, True]
     assert out[2].is_keyframe and out[2].keyframe is not None and out[2].keyframe.segment == 1
-    assert out[2].keyframe_reason == KeyframeReason.first and out[2].segment == 1
+    assert out[2].keyframe_reason == KeyframeReason.FIRST and out[2].segment == 1
     for r in out:
         np.testing.assert_array_equal(r.pose_world_cam, last.pose_world_cam)
 
