@@ -25,7 +25,7 @@ from simulator.slam.backend import CloudBackend
 from simulator.slam.backend_config import BackendConfig
 from simulator.slam.fusion import fuse_grids
 from simulator.slam.keyframe import Keyframe
-from simulator.slam.pose_graph import FactorSpec, PoseGraph, pose_key, sigmas6
+from simulator.slam.pose_graph import FactorSpec, PoseGraph, diagonal_information, pose_key
 from simulator.slam.vocabulary import orb_descriptors, train_or_load_cached
 from simulator.world.tum import TumSequence
 
@@ -120,14 +120,14 @@ def test_bench_backend(source):
             key = pose_key(agent, seq)
             if seq == 0:
                 pg.add_node(key, truth)
-                pg.add_factor(FactorSpec("prior", (key,), truth, sigmas6(1e-4, 1e-4)))
+                pg.add_factor(FactorSpec("prior", (key,), truth, diagonal_information(1e-4, 1e-4)))
             else:
                 prev = pose_key(agent, seq - 1)
                 a0 = 2 * np.pi * (seq - 1) / per_agent
                 z = np.linalg.inv(_planar_pose(4 * np.cos(a0) + agent, 4 * np.sin(a0), a0 + np.pi / 2)) @ truth
                 z[:3, 3] += rng.normal(0, 0.01, 3)
                 pg.add_node(key, pg.pose(prev) @ z)
-                pg.add_factor(FactorSpec("odom", (prev, key), z, sigmas6(0.01, 0.02)))
+                pg.add_factor(FactorSpec("odom", (prev, key), z, diagonal_information(0.01, 0.02)))
                 if seq % 25 == 0 and seq > 50:
                     old = pose_key(agent, seq - 50)
                     pg.add_factor(
@@ -135,7 +135,7 @@ def test_bench_backend(source):
                             "loop",
                             (old, key),
                             np.linalg.inv(pg.pose(old)) @ pg.pose(prev) @ z,
-                            sigmas6(0.02, 0.05),
+                            diagonal_information(0.02, 0.05),
                             robust=True,
                         )
                     )

@@ -13,6 +13,7 @@ just before the finished output is moved into place.
 import enum
 import json
 import stat
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -155,7 +156,7 @@ def _is_results_index(path: Path) -> bool:
     return head.startswith(RESULTS_INDEX_HEADER) and RESULTS_INDEX_MARKER in head
 
 
-def check_file_target(path: Path, *, is_ours: "FileCheck", what: str) -> None:
+def check_file_target(path: Path, *, is_ours: Callable[[Path], bool], what: str) -> None:
     """`path` may receive a file: missing, or a regular file that `is_ours` recognises as slamsim's."""
     path = Path(path)
     check_parent(path)

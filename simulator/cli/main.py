@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from simulator.errors import SlamsimError
 from simulator.interrupts import Interrupted, terminate_like_interrupt
 
-SUBCOMMANDS = ["run", "record", "vo", "vocab", "calibrate", "sweep", "figures", "check"]
+SUBCOMMANDS = ["run", "record", "vo", "vocab", "calibrate", "sweep", "figures", "check", "pgo"]
 
 
 def build_parser() -> argparse.ArgumentParser:

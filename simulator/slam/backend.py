@@ -9,8 +9,9 @@ Until anchored, an agent's poses and grid stay in its own frame and its grid is 
 
 Per keyframe (`process`): one odometry between-factor to the nearest earlier keyframe of the same
 tracking segment (the nearest later one if it arrived first; a new segment starts with a weak prior at
-the edge pose instead), loop detection, one iSAM2 step with only the new factors, a batch optimisation
-after an accepted loop, then the map: the keyframe's depth scan is ray-cast into its agent's grid at the
+the edge pose instead), loop detection, then one iSAM2 step with only the new factors or, after an
+accepted loop, a batch optimisation in its place (iSAM2 is rebuilt from its optimum at the next step),
+then the map: the keyframe's depth scan is ray-cast into its agent's grid at the
 optimised pose, or, after an accepted loop, the grids of the affected agents are rebuilt from all their
 keyframes at the optimised poses (loop-triggered reconstruction).
 """
@@ -21,7 +22,7 @@ from dataclasses import dataclass, field
 import gtsam
 import numpy as np
 
-from simulator.slam.backend_config import BackendConfig
+from simulator.slam.backend_config import BackendConfig, InformationSource
 from simulator.slam.bow_database import BowDatabase
 from simulator.slam.covisibility import CovisibilityConfig, covisibility_edges
 from simulator.slam.fusion import FusedMap, fuse_grids
@@ -29,7 +30,7 @@ from simulator.slam.keyframe import Keyframe
 from simulator.slam.keyframe_db import KeyframeDatabase, KeyframeRecord, keypoint_points
 from simulator.slam.loop_closure import LoopDetector, LoopResult
 from simulator.slam.occupancy import InverseSensorModel, OccupancyGrid, depth_points_cam
-from simulator.slam.pose_graph import FactorSpec, PoseGraph, pose_key, sigmas6
+from simulator.slam.pose_graph import FactorKind, FactorSpec, PoseGraph, diagonal_information, pose_key
 from simulator.slam.vocabulary import Vocabulary, configured_vocabulary
 
 logger = logging.getLogger(__name__)
@@ -162,8 +163,6 @@ class CloudBackend:
         if self.config.covisibility:
             self._add_covisibility(record, w)
         self.keyframes.mark_in_graph(record)
-        stats = self.graph.update()  # iSAM2 with only this keyframe's node and factor
-        w.new_factors, w.variables_reeliminated = stats.new_factors, stats.variables_reeliminated
         accepted: list[LoopResult] = []
         if self.config.loop_closure:
             q = self.detector.query(record)
@@ -186,14 +185,14 @@ class CloudBackend:
                     report.intra_rejected += 1
         initial = self._apply_loops(accepted, report)
         if initial is not None and (self.config.batch_after_loop or report.anchored_agents):
-            # An anchoring moves an agent's nodes, which only a restart from new values can do.
+            # An anchoring moves an agent's nodes, which only a restart from new values can do. The batch
+            # also takes the keyframe's node and odometry, so no iSAM2 step precedes it.
             batch = self.graph.optimize_batch(initial)
             w.batch_optimization, w.batch_iterations = True, batch.iterations
-            w.new_factors += len(accepted)
-        elif accepted:
+            w.new_factors = 1 + len(accepted)
+        else:  # one iSAM2 step with this keyframe's node, its factor and any loops
             stats = self.graph.update()
-            w.new_factors += stats.new_factors
-            w.variables_reeliminated += stats.variables_reeliminated
+            w.new_factors, w.variables_reeliminated = stats.new_factors, stats.variables_reeliminated
         w.graph_nodes, w.graph_factors = self.graph.n_nodes, self.graph.n_factors
         if accepted and self.config.reconstruct_after_loop:
             agents = {r.query[0] for r in accepted} | {r.candidate[0] for r in accepted} | set(self._anchors)
@@ -227,20 +226,19 @@ class CloudBackend:
             z = np.linalg.inv(nb.pose_odom_cam) @ rec.pose_odom_cam  # nb -> rec
             nb_key = pose_key(nb.agent_id, nb.seq)
             self.graph.add_node(key, self.graph.pose(nb_key) @ z)
-            self.graph.add_factor(
-                FactorSpec("odom", (nb_key, key), z, sigmas6(cfg.odom_sigma_rot_rad, cfg.odom_sigma_trans_m))
-            )
+            odom_info = diagonal_information(cfg.odom_sigma_rot_rad, cfg.odom_sigma_trans_m)
+            self.graph.add_factor(FactorSpec(FactorKind.ODOM, (nb_key, key), z, odom_info))
             return
         first_of_agent = not any(r.in_graph for r in self.keyframes.agent_records(rec.agent_id))
         strong = first_of_agent and (rec.agent_id == 0 or rec.agent_id not in self._anchors)
         prior = anchor @ rec.pose_odom_cam
         self.graph.add_node(key, prior)
-        sig = (
-            sigmas6(cfg.prior_sigma_rot_rad, cfg.prior_sigma_trans_m)
+        info = (
+            diagonal_information(cfg.prior_sigma_rot_rad, cfg.prior_sigma_trans_m)
             if strong
-            else sigmas6(cfg.segment_prior_sigma_rot_rad, cfg.segment_prior_sigma_trans_m)
+            else diagonal_information(cfg.segment_prior_sigma_rot_rad, cfg.segment_prior_sigma_trans_m)
         )
-        idx = self.graph.add_factor(FactorSpec("prior", (key,), prior, sig, tag=f"agent{rec.agent_id}"))
+        idx = self.graph.add_factor(FactorSpec(FactorKind.PRIOR, (key,), prior, info, tag=f"agent{rec.agent_id}"))
         self._priors.setdefault(rec.agent_id, []).append((idx, rec.seq, strong))
 
     def _add_covisibility(self, rec: KeyframeRecord, w: BackendWork) -> None:
@@ -270,13 +268,12 @@ class CloudBackend:
     def _loop_spec(self, res: LoopResult) -> FactorSpec:
         cfg = self.config
         assert res.relative_pose is not None
-        return FactorSpec(
-            "loop",
-            (pose_key(*res.candidate), pose_key(*res.query)),
-            res.relative_pose,
-            sigmas6(cfg.loop_sigma_rot_rad, cfg.loop_sigma_trans_m),
-            robust=True,
-        )
+        if cfg.loop_information == InformationSource.PNP and res.information is not None:
+            info = res.information
+        else:
+            info = diagonal_information(cfg.loop_sigma_rot_rad, cfg.loop_sigma_trans_m)
+        keys = (pose_key(*res.candidate), pose_key(*res.query))
+        return FactorSpec(FactorKind.LOOP, keys, res.relative_pose, info, robust=True)
 
     def _apply_loops(self, accepted: list[LoopResult], report: ProcessReport) -> gtsam.Values | None:
         """Add accepted loops; returns the initial values for the batch step (None without a loop)."""
@@ -339,10 +336,10 @@ class CloudBackend:
             prior = self._anchors[new] @ rec.pose_odom_cam
             idx = self.graph.add_factor(
                 FactorSpec(
-                    "prior",
+                    FactorKind.PRIOR,
                     (key,),
                     prior,
-                    sigmas6(cfg.segment_prior_sigma_rot_rad, cfg.segment_prior_sigma_trans_m),
+                    diagonal_information(cfg.segment_prior_sigma_rot_rad, cfg.segment_prior_sigma_trans_m),
                     tag=f"agent{new}",
                 )
             )

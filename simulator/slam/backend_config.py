@@ -15,6 +15,13 @@ class RobustKernel(StrEnum):
     GNC = "gnc"  # Cauchy factors in iSAM2, graduated non-convexity (TLS) in the batch optimisation
 
 
+class InformationSource(StrEnum):
+    """Where a loop factor's information matrix comes from."""
+
+    PNP = "pnp"  # J^T J / s^2 of a PnP between the two keyframes (loop_closure.pnp_information)
+    FIXED = "fixed"  # diagonal, from loop_sigma_rot_rad and loop_sigma_trans_m
+
+
 class VocabularySource(BaseModel):
     """Where the bag-of-words vocabulary comes from: a DBoW2 file, or a tree trained from sequences."""
 
@@ -59,6 +66,7 @@ class BackendConfig(BaseModel):
     robust_kernel_width: float = Field(3.0, gt=0.0)  # in whitened units (sigmas); 3 survives tests
     odom_sigma_rot_rad: float = Field(0.01, gt=0.0)
     odom_sigma_trans_m: float = Field(0.02, gt=0.0)
+    loop_information: InformationSource = InformationSource.PNP  # the loop's own PnP, or the fixed sigmas
     loop_sigma_rot_rad: float = Field(0.02, gt=0.0)
     loop_sigma_trans_m: float = Field(0.05, gt=0.0)
     prior_sigma_rot_rad: float = Field(1e-4, gt=0.0)  # anchors an agent's first keyframe

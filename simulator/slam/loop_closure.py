@@ -12,6 +12,12 @@ default only within the same vocabulary node at `match_level`, as ORB-SLAM's Sea
 the candidate's matched keypoints to 3D with its depth, and solves PnP RANSAC for the query camera in the
 candidate camera frame. The loop is accepted with at least `min_inliers` inliers; its measurement is
 Z = T_cand^-1 T_query (camera to camera), the between-factor of eq. 4.
+
+The measurement's information comes from the PnP refinement itself (`pnp_information`): J^T J / s^2 at
+the solution, J the Jacobian of the inliers' reprojection residuals with respect to a perturbation
+Z Exp(xi) in GTSAM's tangent order (rotation, then translation), s^2 the residual variance
+sum(r^2) / (2N - 6). A loop seen by many well-spread, accurately reprojected points is trusted more than
+one held by few points at the edge of the RANSAC threshold.
 """
 
 import logging
@@ -29,6 +35,9 @@ from simulator.slam.vocabulary import hamming
 logger = logging.getLogger(__name__)
 
 PNP_SAMPLE_SIZE = 5  # OpenCV's minimal set for the default (iterative) PnP RANSAC model
+# Floor of the residual standard deviation in `pnp_information`: keeps the information finite when the
+# correspondences are exact (synthetic data); well below the ~0.5-1 px of real ORB keypoints.
+MIN_RESIDUAL_SIGMA_PX = 0.05
 
 
 @dataclass
@@ -41,6 +50,8 @@ class LoopResult:
     matches: int = 0
     inliers: int = 0
     relative_pose: np.ndarray | None = None  # Z = T_cand^-1 T_query (4x4) when accepted
+    information: np.ndarray | None = None  # (6, 6) information of Z (rotation, translation), when accepted
+    residual_sigma_px: float = 0.0  # RMS reprojection residual of the inliers (per coordinate) at Z
 
     @property
     def inter_agent(self) -> bool:
@@ -75,6 +86,41 @@ def ransac_iterations(
         return max_iterations
     n = math.log(1.0 - confidence) / math.log(denom)
     return int(min(max_iterations, max(1, math.ceil(n))))
+
+
+def pnp_information(
+    points_cand: np.ndarray, uv_query: np.ndarray, K: np.ndarray, t_query_cand: np.ndarray
+) -> tuple[np.ndarray, float]:
+    """Information of Z = T_query_cand^-1 from a PnP solution, and the residual sigma it used [px].
+
+    With Z' = Z Exp(xi), xi = (omega, v), a candidate-frame point X maps into the query camera at
+    p' = Exp(-xi) p ~ p + [p]x omega - v (p = T_query_cand X), so the reprojection Jacobian is
+    d(u, v)/dp @ [[p]x, -I]. Returns (J^T J / s^2, s) with s^2 = sum(r^2) / (2N - 6), at least
+    `MIN_RESIDUAL_SIGMA_PX` squared.
+    """
+    p = points_cand @ t_query_cand[:3, :3].T + t_query_cand[:3, 3]
+    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    fx, fy = K[0, 0], K[1, 1]
+    iz = 1.0 / z
+    r = np.stack([fx * x * iz + K[0, 2], fy * y * iz + K[1, 2]], axis=1) - uv_query
+    n = len(p)
+    J = np.zeros((n, 2, 6))
+    # rotation columns: d(u, v)/dp @ [p]x
+    du_dp = np.zeros((n, 2, 3))
+    du_dp[:, 0, 0] = fx * iz
+    du_dp[:, 0, 2] = -fx * x * iz * iz
+    du_dp[:, 1, 1] = fy * iz
+    du_dp[:, 1, 2] = -fy * y * iz * iz
+    skew = np.zeros((n, 3, 3))
+    skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = -z, y, -x
+    skew[:, 1, 0], skew[:, 2, 0], skew[:, 2, 1] = z, -y, x
+    J[:, :, :3] = du_dp @ skew
+    J[:, :, 3:] = -du_dp
+    dof = max(2 * n - 6, 1)
+    sigma2 = max(float(np.sum(r * r)) / dof, MIN_RESIDUAL_SIGMA_PX**2)
+    Jf = J.reshape(2 * n, 6)
+    info = Jf.T @ Jf / sigma2
+    return 0.5 * (info + info.T), math.sqrt(sigma2)
 
 
 def match_descriptors(query: np.ndarray, train: np.ndarray, ratio: float, max_hamming: int) -> np.ndarray:
@@ -186,6 +232,9 @@ def verify(
     t_query_cand[:3, :3] = rot
     t_query_cand[:3, 3] = tvec.ravel()
     res.relative_pose = np.linalg.inv(t_query_cand)  # pose of the query camera in the candidate camera
+    res.information, res.residual_sigma_px = pnp_information(
+        pts3[idx].astype(np.float64), uv[idx], query.intrinsics.matrix, t_query_cand
+    )
     res.accepted = True
     res.reason = "ok"
     return res
@@ -230,6 +279,7 @@ class LoopDetector:
             if res.accepted:
                 done_agents.add(cand.agent_id)
                 logger.debug(
-                    "loop %s -> %s accepted: score %.3f, %d inliers", res.query, res.candidate, score, res.inliers
+                    "loop %s -> %s accepted: score %.3f, %d inliers, residual %.2f px",
+                    res.query, res.candidate, score, res.inliers, res.residual_sigma_px,
                 )
         return out

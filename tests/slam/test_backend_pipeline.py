@@ -98,6 +98,11 @@ def test_single_agent_loop_corrects_drift_and_rebuilds_grid(frames, voc):
     with_loop = [r for r in reports if r.intra_accepted]
     assert all(r.work.batch_optimization for r in with_loop)
     assert any(r.work.keyframes_reintegrated > 1 for r in with_loop)  # loop-triggered reconstruction
+    # Each loop factor carries the information of its own PnP solution (full 6x6), not fixed sigmas.
+    pnp = [x.information for r in with_loop for x in r.loops if x.accepted]
+    factors = [s.information for s in be.graph.specs if s is not None and s.kind == "loop"]
+    assert len(factors) == len(pnp) and all(np.array_equal(f, p) for f, p in zip(factors, pnp, strict=True))
+    assert all(np.count_nonzero(f - np.diag(np.diag(f))) > 0 for f in factors)
     plain = [r for r in reports if not any(x.accepted for x in r.loops)]
     assert all(not r.work.batch_optimization and r.work.new_factors == 1 for r in plain[1:])
     assert all(r.work.grid_cells_updated > 0 for r in reports)

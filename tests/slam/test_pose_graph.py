@@ -1,54 +1,129 @@
-"""Batch optimisation on GTSAM's sphere2500, and recovery of a multi-agent graph with wrong loops."""
+"""Pose graph: full information, lazy iSAM2 rebuild after a batch, recovery of a multi-agent graph with wrong loops."""
 
 import gtsam
 import numpy as np
 import pytest
 
 from simulator.slam.backend_config import RobustKernel
-from simulator.slam.pose_graph import FactorSpec, PoseGraph, pose_key, sigmas6
-
-# Final error 0.5 * sum ||r||^2_Omega that LM reaches on sphere2500 (chained-odometry start, prior on
-# node 0) when run to convergence (relative and absolute error tolerance 1e-10, 200 iterations) with
-# GTSAM 4.3: 1132.99228. The test demands our batch step land within 0.01 % of it.
-SPHERE2500_OPTIMUM = 1132.99228
-SPHERE2500_REL_TOL = 1e-4
+from simulator.slam.pose_graph import FactorSpec, PoseGraph, diagonal_information, pose_key
 
 
-def _sphere2500_graph() -> tuple[PoseGraph, gtsam.Values, int]:
-    graph, _ = gtsam.readG2o(gtsam.findExampleDataFile("sphere2500"), True)
-    pg = PoseGraph(kernel=RobustKernel.NONE, batch_max_iterations=100, batch_relative_tol=1e-5)
-    odo = {}
-    edges = []
-    for i in range(graph.size()):
-        f = graph.at(i)
-        a, b = f.keys()
-        sig = tuple(float(s) for s in f.noiseModel().sigmas())
-        edges.append((a, b, f.measured().matrix(), sig))
-        if b == a + 1:
-            odo[a] = f.measured()
-    n = max(odo) + 2
-    init = gtsam.Values()
-    pose = gtsam.Pose3()
-    for k in range(n):
-        if k:
-            pose = pose.compose(odo[k - 1])
-        init.insert(k, pose)
-        pg.add_node(k, pose)
-    pg.add_factor(FactorSpec("prior", (0,), np.eye(4), sigmas6(1e-6, 1e-6)))
-    for a, b, z, sig in edges:
-        pg.add_factor(FactorSpec("odom" if b == a + 1 else "loop", (a, b), z, sig))
-    return pg, init, n
+def _se2(x: float, y: float, theta: float = 0.0) -> np.ndarray:
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s, x], [s, c, y], [0.0, 0.0, 1.0]])
 
 
-def test_sphere2500_reaches_known_optimum():
-    pg, init, n = _sphere2500_graph()
-    stats = pg.optimize_batch(init)
-    assert stats.nodes == n == 2500
-    assert stats.error_before > 1e7
-    assert stats.error_after == pytest.approx(SPHERE2500_OPTIMUM, rel=SPHERE2500_REL_TOL)
-    # iSAM2 was restarted from the optimum: its estimate carries the same error.
-    assert pg.error() == pytest.approx(stats.error_after, rel=1e-6)
+def test_correlated_information_gives_the_weighted_mean_of_two_measurements():
+    # Two between-factors 0 -> 1 measuring pure translations z1, z2 with correlated information O1, O2
+    # (theta held by the information at 0): the optimum is the information-weighted mean
+    # (O1 + O2)^-1 (O1 z1 + O2 z2), which a diagonal approximation misses.
+    o1 = np.array([[40.0, 25.0, 0.0], [25.0, 20.0, 0.0], [0.0, 0.0, 1e6]])
+    o2 = np.array([[10.0, -6.0, 0.0], [-6.0, 30.0, 0.0], [0.0, 0.0, 1e6]])
+    z1, z2 = np.array([1.0, 0.2]), np.array([1.3, -0.4])
+    pg = PoseGraph(kernel=RobustKernel.NONE, dim=2, batch_relative_tol=1e-12)
+    pg.add_node(0, _se2(0, 0))
+    pg.add_node(1, _se2(0.5, 0.5))
+    pg.add_factor(FactorSpec("prior", (0,), _se2(0, 0), np.eye(3) * 1e8))
+    pg.add_factor(FactorSpec("odom", (0, 1), _se2(*z1), o1))
+    pg.add_factor(FactorSpec("odom", (0, 1), _se2(*z2), o2))
+    stats = pg.optimize_batch()
+    expected = np.linalg.solve(o1[:2, :2] + o2[:2, :2], o1[:2, :2] @ z1 + o2[:2, :2] @ z2)
+    np.testing.assert_allclose(pg.pose(1)[:2, 2], expected, atol=1e-7)
+    diagonal = (np.diag(o1)[:2] * z1 + np.diag(o2)[:2] * z2) / (np.diag(o1)[:2] + np.diag(o2)[:2])
+    assert np.linalg.norm(expected - diagonal) > 0.1  # the off-diagonal terms matter here
+    assert stats.converged and stats.iterations >= 1 and (stats.nodes, stats.factors) == (2, 3)
 
+
+def test_information_must_be_symmetric_positive_definite():
+    pg = PoseGraph()
+    pg.add_node(0, np.eye(4))
+    indefinite = np.diag([1.0, 1, 1, 1, 1, -1])
+    with pytest.raises(ValueError, match="not symmetric positive definite"):
+        pg.add_factor(FactorSpec("prior", (0,), np.eye(4), indefinite))
+    asymmetric = np.eye(6)
+    asymmetric[0, 1] = 0.5
+    with pytest.raises(ValueError, match="not symmetric positive definite"):
+        pg.add_factor(FactorSpec("prior", (0,), np.eye(4), asymmetric))
+    with pytest.raises(ValueError, match=r"expected \(6, 6\)"):
+        FactorSpec("prior", (0,), np.eye(4), np.eye(3))
+    with pytest.raises(ValueError, match="3-dof pose in a 3D graph"):
+        pg.add_factor(FactorSpec("prior", (0,), np.eye(3), np.eye(3)))
+    assert pg.n_factors == 0  # nothing half-added
+
+
+def _drifting_circle(n: int = 30) -> tuple[PoseGraph, list[np.ndarray], list[np.ndarray]]:
+    """A circle whose odometry drifts, without its closing loop yet; returns (graph, truth, odometry)."""
+    rng = np.random.default_rng(3)
+    truth = _circle(n, 5.0)
+    pg = PoseGraph(kernel=RobustKernel.NONE)
+    odo = []
+    est = truth[0]
+    for i, p in enumerate(truth):
+        if i:
+            z = _noisy_rel(truth[i - 1], p, rng, 0.01, 0.02) @ gtsam.Pose3.Expmap([0, 0, 0.01, 0.02, 0, 0]).matrix()
+            odo.append(z)
+            est = est @ z
+        pg.add_node(pose_key(0, i), est)
+        if i:
+            pg.add_factor(FactorSpec("odom", (pose_key(0, i - 1), pose_key(0, i)), z, diagonal_information(0.01, 0.02)))
+    pg.add_factor(FactorSpec("prior", (pose_key(0, 0),), truth[0], diagonal_information(1e-4, 1e-4)))
+    pg.update()
+    return pg, truth, odo
+
+
+def test_batch_does_not_rebuild_isam2_until_the_graph_grows(monkeypatch):
+    pg, truth, _ = _drifting_circle()
+    built = []
+    original = pg._new_isam
+    monkeypatch.setattr(pg, "_new_isam", lambda: built.append(1) or original())
+    n = len(truth)
+    z = np.linalg.inv(truth[n - 1]) @ truth[0]
+    pg.add_factor(FactorSpec("loop", (pose_key(0, n - 1), pose_key(0, 0)), z, diagonal_information(0.02, 0.05)))
+    first = pg.optimize_batch()
+    second = pg.optimize_batch()  # a batch right after a batch starts from its optimum
+    est = pg.estimate()
+    assert built == []  # two batches and a read of the estimate: no iSAM2 rebuilt
+    assert second.error_before == pytest.approx(first.error_after, rel=1e-12)
+    assert pg.error() == pytest.approx(second.error_after, rel=1e-9)
+    assert est.size() == n
+    # The caller continues incrementally: the next update rebuilds once and reports it as its work.
+    pg.add_node(pose_key(0, n), pg.pose(pose_key(0, n - 1)) @ z)
+    pg.add_factor(FactorSpec("odom", (pose_key(0, n - 1), pose_key(0, n)), z, diagonal_information(0.01, 0.02)))
+    stats = pg.update()
+    assert built == [1] and stats.rebuilt
+    assert stats.variables_reeliminated == n + 1 and (stats.new_factors, stats.new_values) == (1, 1)
+    later = pg.update()
+    assert built == [1] and not later.rebuilt
+
+
+def test_incremental_update_after_a_loop_continues_from_the_batch_optimum():
+    pg, truth, odo = _drifting_circle()
+    n = len(truth)
+    drifted = np.linalg.norm(pg.pose(pose_key(0, n - 1))[:3, 3] - truth[n - 1][:3, 3])
+    z = np.linalg.inv(truth[n - 1]) @ truth[0]
+    pg.add_factor(FactorSpec("loop", (pose_key(0, n - 1), pose_key(0, 0)), z, diagonal_information(0.001, 0.002)))
+    pg.optimize_batch()
+    optimum = {i: pg.pose(pose_key(0, i)) for i in range(n)}
+    closed = np.linalg.norm(optimum[n - 1][:3, 3] - truth[n - 1][:3, 3])
+    assert drifted > 0.2 and closed < 0.1 * drifted
+    # One more keyframe by odometry from the optimised last pose: it adds no information on the old nodes,
+    # so after the iSAM2 step they stay at the batch optimum (to LM's stopping tolerance; the drift it
+    # corrected is > 0.2 m), and the new node sits at optimum[n-1] * z.
+    step = odo[0]
+    key = pose_key(0, n)
+    pg.add_node(key, pg.pose(pose_key(0, n - 1)) @ step)
+    pg.add_factor(FactorSpec("odom", (pose_key(0, n - 1), key), step, diagonal_information(0.01, 0.02)))
+    pg.update()
+    est = pg.estimate()
+    for i in range(n):
+        np.testing.assert_allclose(est.atPose3(pose_key(0, i)).matrix(), optimum[i], atol=1e-4)
+    np.testing.assert_allclose(est.atPose3(key).matrix(), optimum[n - 1] @ step, atol=1e-4)
+    # A second loop is handled incrementally from there and keeps the graph consistent with a batch.
+    again = np.linalg.inv(step) @ z @ step  # node n is node 0 plus one step, as node 1 is
+    pg.add_factor(FactorSpec("loop", (pose_key(0, n), pose_key(0, 1)), again, diagonal_information(0.001, 0.002)))
+    pg.update()
+    incremental = pg.error()
+    assert incremental == pytest.approx(pg.optimize_batch().error_after, rel=1e-4)
 
 def _circle(n: int, radius: float, z: float = 0.0) -> list[np.ndarray]:
     out = []
@@ -84,17 +159,17 @@ def _two_agent_graph(kernel: RobustKernel, with_wrong: bool):
             pg.add_node(pose_key(agent, i), est)
             init.insert(pose_key(agent, i), gtsam.Pose3(est))
             if i:
-                pg.add_factor(FactorSpec("odom", (pose_key(agent, i - 1), pose_key(agent, i)), z, sigmas6(so, st)))
-    pg.add_factor(FactorSpec("prior", (pose_key(0, 0),), truth[0][0], sigmas6(1e-4, 1e-4)))
+                pg.add_factor(FactorSpec("odom", (pose_key(agent, i - 1), pose_key(agent, i)), z, diagonal_information(so, st)))
+    pg.add_factor(FactorSpec("prior", (pose_key(0, 0),), truth[0][0], diagonal_information(1e-4, 1e-4)))
     # Agent 1 is tied in by good inter-agent loops; intra loops close both circles.
     good = [((0, 59), (0, 0)), ((1, 59), (1, 0)), ((0, 10), (1, 10)), ((0, 30), (1, 30)), ((0, 50), (1, 50))]
     # Wrong loops: far-apart places claimed to coincide.
     wrong = [((0, 5), (0, 35)), ((1, 15), (0, 45)), ((1, 20), (1, 50))]
     for (a, i), (b, j) in good:
         z = _noisy_rel(truth[a][i], truth[b][j], rng, 0.01, 0.02)
-        pg.add_factor(FactorSpec("loop", (pose_key(a, i), pose_key(b, j)), z, sigmas6(0.02, 0.05), robust=True))
+        pg.add_factor(FactorSpec("loop", (pose_key(a, i), pose_key(b, j)), z, diagonal_information(0.02, 0.05), robust=True))
     for (a, i), (b, j) in wrong if with_wrong else []:
-        pg.add_factor(FactorSpec("loop", (pose_key(a, i), pose_key(b, j)), np.eye(4), sigmas6(0.02, 0.05), robust=True))
+        pg.add_factor(FactorSpec("loop", (pose_key(a, i), pose_key(b, j)), np.eye(4), diagonal_information(0.02, 0.05), robust=True))
     stats = pg.optimize_batch(init)
     est = pg.estimate()
     pos = {(a, i): est.atPose3(pose_key(a, i)).translation() for a in truth for i in range(60)}
@@ -111,6 +186,7 @@ def test_multi_agent_graph_survives_wrong_loops(kernel):
     dev = max(np.linalg.norm(pos[k] - clean[k]) for k in clean)
     assert dev < 0.05, dev
     assert err < clean_err + 0.05
+    assert stats.iterations > 0 and stats.converged
     if kernel == RobustKernel.GNC:
         w = stats.loop_weights
         assert len(w) == n_good + n_wrong
@@ -127,11 +203,11 @@ def test_without_kernel_wrong_loops_do_damage():
         if i:
             pg.add_factor(
                 FactorSpec(
-                    "odom", (pose_key(0, i - 1), pose_key(0, i)), np.linalg.inv(truth[i - 1]) @ p, sigmas6(0.01, 0.02)
+                    "odom", (pose_key(0, i - 1), pose_key(0, i)), np.linalg.inv(truth[i - 1]) @ p, diagonal_information(0.01, 0.02)
                 )
             )
-    pg.add_factor(FactorSpec("prior", (pose_key(0, 0),), truth[0], sigmas6(1e-4, 1e-4)))
-    pg.add_factor(FactorSpec("loop", (pose_key(0, 5), pose_key(0, 25)), np.eye(4), sigmas6(0.02, 0.05), robust=True))
+    pg.add_factor(FactorSpec("prior", (pose_key(0, 0),), truth[0], diagonal_information(1e-4, 1e-4)))
+    pg.add_factor(FactorSpec("loop", (pose_key(0, 5), pose_key(0, 25)), np.eye(4), diagonal_information(0.02, 0.05), robust=True))
     pg.optimize_batch()
     est = pg.estimate()
     worst = max(np.linalg.norm(est.atPose3(pose_key(0, i)).translation() - truth[i][:3, 3]) for i in range(40))
