@@ -9,6 +9,9 @@ For every file in the shared posegraphs/ folder, interleaved A/B, `REPEATS` time
 Reported: chi² (2 x graph error) and iterations of each, and the median wall and CPU seconds of the whole
 run (load + optimise) and of the optimisation alone, with ours / GTSAM ratios. CPU time is the figure to
 trust on a shared machine; the 1-minute load average at the start is recorded beside it.
+
+Also per file: the CPU seconds of the iSAM2 rebuild from the batch optimum, which the pose graph now pays
+only when the caller continues incrementally (before, every batch paid it).
 """
 
 import os
@@ -21,7 +24,7 @@ import pytest
 
 from simulator.paths import shared_data_dir
 from simulator.slam.g2o_io import read_g2o
-from simulator.slam.pgo import PRIOR_VARIANCE, optimize_g2o
+from simulator.slam.pgo import PRIOR_VARIANCE, build_pose_graph, optimize_g2o
 
 FILES = ["intel.g2o", "manhattan.g2o", "city10000.g2o", "sphere2500.g2o", "parking-garage.g2o"]
 REPEATS = 3
@@ -72,6 +75,18 @@ def _gtsam(path, is3d: bool) -> dict:
     }
 
 
+def _rebuild_cpu_s(path) -> tuple[float, float]:
+    """(batch CPU s, CPU s of the iSAM2 rebuild that a following incremental update pays)."""
+    pg = build_pose_graph(read_g2o(path))
+    t0 = time.process_time()
+    pg.optimize_batch()
+    t1 = time.process_time()
+    stats = pg.update()
+    t2 = time.process_time()
+    assert stats.rebuilt
+    return t1 - t0, t2 - t1
+
+
 def _summary(runs: list[dict]) -> dict:
     return {
         "chi2": runs[0]["chi2"],
@@ -94,7 +109,10 @@ def test_bench_pgo(bench_report):
             theirs.append(_gtsam(path, is3d))
         a, b = _summary(ours), _summary(theirs)
         assert a["chi2"] == pytest.approx(b["chi2"], rel=1e-6)
+        batch_cpu_s, rebuild_cpu_s = _rebuild_cpu_s(path)
         figures[name] = {
+            "batch_cpu_s": batch_cpu_s,
+            "isam2_rebuild_cpu_s": rebuild_cpu_s,
             "slamsim": a,
             "gtsam": b,
             "ratio_wall": a["wall_s"] / b["wall_s"],

@@ -64,8 +64,12 @@ class BackendConfig(BaseModel):
     # --- pose graph (eq. 4) -------------------------------------------------------------------
     robust_kernel: RobustKernel = RobustKernel.CAUCHY
     robust_kernel_width: float = Field(3.0, gt=0.0)  # in whitened units (sigmas); 3 survives tests
-    odom_sigma_rot_rad: float = Field(0.01, gt=0.0)
-    odom_sigma_trans_m: float = Field(0.02, gt=0.0)
+    # Odometry between consecutive keyframes, per axis. The edge VO's measured error there (RMS against the
+    # groundtruth of rendered basic_2agents / basic_3agents runs) is 0.4-0.8 mrad (one axis of one agent
+    # 2.8 mrad) and 2-7 mm; weaker odometry lets the PnP-weighted loops bend the trajectories (cloud APE
+    # 0.0207 m instead of 0.0138 m on basic_3agents with the former 0.01 rad / 0.02 m).
+    odom_sigma_rot_rad: float = Field(0.001, gt=0.0)
+    odom_sigma_trans_m: float = Field(0.004, gt=0.0)
     loop_information: InformationSource = InformationSource.PNP  # the loop's own PnP, or the fixed sigmas
     loop_sigma_rot_rad: float = Field(0.02, gt=0.0)
     loop_sigma_trans_m: float = Field(0.05, gt=0.0)

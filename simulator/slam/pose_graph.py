@@ -180,6 +180,10 @@ class PoseGraph:
         params = gtsam.ISAM2Params()
         params.setRelinearizeThreshold(self.relinearize_threshold)
         params.relinearizeSkip = 1
+        # QR, not Cholesky: with full PnP information a tight loop (1e7-1e8) on a long, loosely tied chain
+        # gives a valid Hessian of condition ~5e11, on which iSAM2's Cholesky throws "indeterminate
+        # linear system"; QR (condition not squared) solves it, for ~20 % more time per update.
+        params.setFactorization("QR")
         return gtsam.ISAM2(params)
 
     # ------------------------------------------------------------------------------ building

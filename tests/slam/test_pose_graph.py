@@ -51,6 +51,33 @@ def test_information_must_be_symmetric_positive_definite():
     assert pg.n_factors == 0  # nothing half-added
 
 
+def test_isam2_solves_a_tight_loop_on_a_long_loose_chain():
+    # Two chains of 240 keyframes with loose odometry, the second hanging from the first by three very
+    # tight loops at one node (as an agent anchored by PnP-weighted loops): the Hessian is valid but of
+    # condition ~5e11, where iSAM2's Cholesky throws "indeterminate linear system" (measured); QR solves it.
+    n = 240
+    step = gtsam.Pose3(gtsam.Rot3.Yaw(0.01), gtsam.Point3(0.2, 0, 0)).matrix()
+    a0 = [np.eye(4)]
+    for _ in range(n - 1):
+        a0.append(a0[-1] @ step)
+    a1 = [gtsam.Pose3(gtsam.Rot3.Yaw(1.0), gtsam.Point3(0, 5, 0)).matrix() @ p for p in a0]
+    pg = PoseGraph()
+    for agent, poses in enumerate((a0, a1)):
+        for i, p in enumerate(poses):
+            pg.add_node(pose_key(agent, i), p)
+            if i:
+                z = np.linalg.inv(poses[i - 1]) @ p
+                pg.add_factor(FactorSpec("odom", (pose_key(agent, i - 1), pose_key(agent, i)), z, diagonal_information(0.01, 0.02)))
+    pg.add_factor(FactorSpec("prior", (pose_key(0, 0),), a0[0], diagonal_information(1e-4, 1e-4)))
+    for j in (n - 3, n - 2, n - 1):
+        z = np.linalg.inv(a1[n // 2]) @ a0[j]
+        info = np.diag([3e7] * 3 + [3e6] * 3)
+        pg.add_factor(FactorSpec("loop", (pose_key(1, n // 2), pose_key(0, j)), z, info, robust=True))
+    pg.update()
+    assert pg.error() < 1e-9
+    np.testing.assert_allclose(pg.pose(pose_key(1, n - 1)), a1[n - 1], atol=1e-6)
+
+
 def _drifting_circle(n: int = 30) -> tuple[PoseGraph, list[np.ndarray], list[np.ndarray]]:
     """A circle whose odometry drifts, without its closing loop yet; returns (graph, truth, odometry)."""
     rng = np.random.default_rng(3)
