@@ -189,7 +189,7 @@ class CloudBackend:
             # also takes the keyframe's node and odometry, so no iSAM2 step precedes it.
             batch = self.graph.optimize_batch(initial)
             w.batch_optimization, w.batch_iterations = True, batch.iterations
-            w.new_factors = 1 + len(accepted)
+            w.new_factors = 1 + w.covis_edges + len(accepted)
         else:  # one iSAM2 step with this keyframe's node, its factor and any loops
             stats = self.graph.update()
             w.new_factors, w.variables_reeliminated = stats.new_factors, stats.variables_reeliminated
@@ -254,7 +254,7 @@ class CloudBackend:
             a = by_entry[edge.entries[0]]
             self.graph.add_factor(
                 FactorSpec(
-                    kind="odom", keys=(pose_key(a.agent_id, a.seq), pose_key(rec.agent_id, rec.seq)),
+                    kind=FactorKind.ODOM, keys=(pose_key(a.agent_id, a.seq), pose_key(rec.agent_id, rec.seq)),
                     measured=edge.relative_pose, information=edge.information, tag="covis",
                 )
             )
