@@ -28,8 +28,11 @@ from pathlib import Path
 import numpy as np
 
 from simulator.errors import DataError
+from simulator.input_files import finite_numbers, text_lines
 
 WRITTEN_BY = "# written by slamsim pgo"  # first line of every file `write_g2o` writes
+MAX_ID = 1 << 63  # GTSAM keys are 64-bit unsigned; keep ids well inside
+MAX_G2O_BYTES = 1 << 30  # the largest graphs in use are tens of MB (city10000: 1.7 MB)
 
 _VERTEX = {"VERTEX_SE2": (2, 3), "VERTEX_SE3:QUAT": (3, 7)}  # tag -> (dim, numbers after the id)
 _EDGE = {"EDGE_SE2": (2, 3, 6), "EDGE_SE3:QUAT": (3, 7, 21)}  # tag -> (dim, measurement, information)
@@ -146,13 +149,13 @@ class _Rows:
     nums: list[list[float]] = field(default_factory=list)
 
 
-def _gather(path: Path, text: str) -> tuple[int, _Rows, _Rows]:
+def _gather(path: Path) -> tuple[int, _Rows, _Rows]:
     """Split the file into vertex and edge rows, checking tags, counts and numbers line by line."""
     dim = 0
     vertices, edges = _Rows(), _Rows()
-    for lineno, line in enumerate(text.splitlines(), start=1):
+    for lineno, line in text_lines(path, error=DataError, max_bytes=MAX_G2O_BYTES, comment="#"):
         fields = line.split()
-        if not fields or fields[0].startswith("#") or fields[0] in _IGNORED:
+        if fields[0] in _IGNORED:
             continue
         tag, where = fields[0], f"{path}:{lineno}"
         if tag in _VERTEX:
@@ -170,11 +173,12 @@ def _gather(path: Path, text: str) -> tuple[int, _Rows, _Rows]:
             raise DataError(f"{where}: {tag} needs {n_ids + count} values, got {len(fields) - 1}")
         try:
             ids = [int(v) for v in fields[1 : 1 + n_ids]]
-            nums = [float(v) for v in fields[1 + n_ids :]]
-        except ValueError as exc:
-            raise DataError(f"{where}: {tag}: {exc}") from None
-        if min(ids) < 0:
-            raise DataError(f"{where}: {tag}: negative id {min(ids)}")
+        except ValueError:
+            raise DataError(f"{where}: {tag}: expected integer ids, got {' '.join(fields[1 : 1 + n_ids])!r}") from None
+        nums = finite_numbers(fields[1 + n_ids :], where, f"{tag} values", error=DataError)
+        if min(ids) < 0 or max(ids) >= MAX_ID:
+            bad = min(ids) if min(ids) < 0 else max(ids)
+            raise DataError(f"{where}: {tag}: id {bad} outside [0, 2^63)")
         if n_ids == 2 and ids[0] == ids[1]:
             raise DataError(f"{where}: {tag} from node {ids[0]} to itself")
         if dim == 3 and not any(nums[3:7]):
@@ -190,15 +194,7 @@ def _gather(path: Path, text: str) -> tuple[int, _Rows, _Rows]:
 def read_g2o(path: Path) -> G2oGraph:
     """Parse a 2D or 3D g2o file (DataError naming file, line and value on anything malformed)."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataError(f"{path}: cannot read g2o file: {exc}") from None
-    dim, vrows, erows = _gather(path, text)
-    for rows in (r for r in (vrows, erows) if r.lines):
-        finite = np.isfinite(np.array(rows.nums, dtype=np.float64).reshape(len(rows.lines), -1)).all(axis=1)
-        if not finite.all():
-            raise DataError(f"{path}:{rows.lines[int(np.flatnonzero(~finite)[0])]}: non-finite value")
+    dim, vrows, erows = _gather(path)
     to_matrices = se2_matrices if dim == 2 else se3_matrices
     n_pose, n = (3, 3) if dim == 2 else (7, 6)
     graph = G2oGraph(dim=dim, source=str(path))

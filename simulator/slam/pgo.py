@@ -7,11 +7,13 @@ Edges between consecutive ids (|i - j| = 1) are odometry; all others are loops, 
 robust kernel applies to (GNC treats odometry as known inliers). chi² = 2 x GTSAM's graph error.
 """
 
+import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
+from simulator.errors import DataError
 from simulator.slam.backend_config import RobustKernel
 from simulator.slam.g2o_io import G2oGraph
 from simulator.slam.pose_graph import BatchStats, FactorKind, FactorSpec, PoseGraph
@@ -67,9 +69,18 @@ def optimize_g2o(graph: G2oGraph, settings: PgoSettings = PgoSettings()) -> PgoR
     pg = build_pose_graph(graph, settings)
     t1 = time.perf_counter()
     initial = pg.current_values()
-    stats = pg.optimize_batch(initial)
-    t2 = time.perf_counter()
     plain, _ = pg.full_graph(robust_allowed=False)
-    chi2_initial, chi2 = 2.0 * plain.error(initial), 2.0 * plain.error(pg.estimate())
+    chi2_initial = 2.0 * plain.error(initial)
+    if not math.isfinite(chi2_initial):
+        raise DataError(f"{graph.source}: chi² at the initial poses is {chi2_initial} (poses or information too large)")
+    try:
+        stats = pg.optimize_batch(initial)
+    except RuntimeError as exc:  # GTSAM's IndeterminantLinearSystemException and the like
+        first = next((line for line in str(exc).splitlines() if line.strip()), type(exc).__name__)
+        raise DataError(f"{graph.source}: GTSAM could not optimise the graph: {first.strip()}") from None
+    t2 = time.perf_counter()
+    chi2 = 2.0 * plain.error(pg.estimate())
+    if not math.isfinite(chi2):
+        raise DataError(f"{graph.source}: the optimisation diverged (chi² {chi2})")
     poses = {key: pg.pose(key) for key in graph.nodes}
     return PgoResult(stats, float(chi2_initial), float(chi2), poses, t1 - t0, t2 - t1)

@@ -141,15 +141,18 @@ def test_robust_kernels_run_on_a_benchmark(graphs, references):
     ("text", "message"),
     [
         ("VERTEX_SE2 0 0 0 0\nEDGE_SE2 0 1 1 0 0 1 0 0 1 0\n", r"x\.g2o:2: EDGE_SE2 needs 11 values, got 10"),
-        ("VERTEX_SE2 0 0 0 0\nEDGE_SE2 0 1 1 0 zero 1 0 0 1 0 1\n", r"x\.g2o:2: EDGE_SE2: could not convert.*'zero'"),
+        ("VERTEX_SE2 0 0 0 0\nEDGE_SE2 0 1 1 0 zero 1 0 0 1 0 1\n", r"x\.g2o:2: expected EDGE_SE2 values \(finite numbers\), got '1 0 zero"),
         ("EDGE_SE2 0 1 1 0 0 1 0 0 1 0 -1\n", r"x\.g2o:1: edge 0 1: information matrix is not positive definite"),
         ("EDGE_SE2 0 1 1 0 0 1 0 0 1 0 1\nEDGE_SE3:QUAT 1 2" + " 0" * 28 + "\n", r"x\.g2o:2: EDGE_SE3:QUAT in a 2D"),
         ("EDGE_SE2 0 1 1 0 0 1 0 0 1 0 1\nEDGE_SE2_XY 1 5 1 1 1 0 1\n", r"x\.g2o:2: unsupported record 'EDGE_SE2_XY'"),
         ("EDGE_SE2 0 1 1 0 0 1 0 0 1 0 1\nEDGE_SE2 2 3 1 0 0 1 0 0 1 0 1\n", r"node 2 is not connected to node 0"),
         ("VERTEX_SE2 0 0 0 0\nVERTEX_SE2 0 1 0 0\nEDGE_SE2 0 1 1 0 0 1 0 0 1 0 1\n", r"x\.g2o:2: duplicate vertex 0"),
         ("EDGE_SE2 0 0 1 0 0 1 0 0 1 0 1\n", r"x\.g2o:1: EDGE_SE2 from node 0 to itself"),
-        ("VERTEX_SE2 0 0 nan 0\n", r"x\.g2o:1: non-finite value"),
+        ("VERTEX_SE2 0 0 nan 0\n", r"x\.g2o:1: expected VERTEX_SE2 values \(finite numbers\), got '0 nan 0'"),
+        ("EDGE_SE2 0 18446744073709551616 1 0 0 1 0 0 1 0 1\n", r"x\.g2o:1: EDGE_SE2: id 18446744073709551616 outside"),
+        ("VERTEX_SE2 x 0 0 0\n", r"x\.g2o:1: VERTEX_SE2: expected integer ids, got 'x'"),
         ("# nothing\n", r"x\.g2o: no VERTEX or EDGE lines"),
+        ("VERTEX_SE2 0 0 0 0\n\x00", r"x\.g2o: a binary file"),
     ],
 )
 def test_malformed_g2o_is_refused_naming_file_and_line(tmp_path, text, message):
