@@ -75,7 +75,9 @@ def traversed_cells(
         ray = np.repeat(np.arange(n_rays), count)
         offsets = np.cumsum(count) - count
         k = lo[ray] + (np.arange(total) - offsets[ray])
-        t = (k * res - s) / d[ray]
+        # k * res and s / res round differently: a crossing counted at the segment's end can come out
+        # a hair beyond it (with a direction of 1e-92 far beyond): it is at the end
+        t = np.clip((k * res - s) / d[ray], 0.0, lengths[ray])
         # the other coordinate just past the crossing, so a crossing through a corner enters the diagonal cell
         o = np.floor((sensor_xy[other] + directions[ray, other] * (t + 1e-9)) / res).astype(np.int64)
         cell = np.empty((total, 2), dtype=np.int64)

@@ -114,7 +114,10 @@ def test_traversed_cells_are_exactly_the_cells_on_the_segment(sx, sy, angle, len
     cells, ray = traversed_cells(s, d[None, :], np.array([length]), res)
     got = set(map(tuple, cells.tolist()))
     t = np.linspace(0.0, length, 20000)
-    sampled = set(map(tuple, np.floor((s + t[:, None] * d) / res).astype(int).tolist()))
+    points = (s + t[:, None] * d) / res
+    # a point within 1e-9 m of a grid line is on both sides of it, as far as rounding can tell
+    clear = np.all(np.abs(points - np.round(points)) * res > 1e-9, axis=1)
+    sampled = set(map(tuple, np.floor(points[clear]).astype(int).tolist()))
     assert sampled <= got  # nothing the segment passes through is missed
     assert all(_segment_meets_cell(s, d, length, c, res) for c in got)  # and nothing it misses is added
     assert np.all(ray == 0)
