@@ -1,6 +1,15 @@
+import os
+
 import pytest
+from hypothesis import settings
 
 from simulator.paths import shared_data_dir
+
+# `make test` (and CI) draws the same hypothesis examples every run, so a failure is reproducible and
+# CI does not fail at random; SLAMSIM_HYPOTHESIS=random searches anew (as `make fuzz` does for tests/fuzz).
+settings.register_profile("fixed", derandomize=True)
+settings.register_profile("random", derandomize=False)
+settings.load_profile(os.environ.get("SLAMSIM_HYPOTHESIS", "fixed"))
 
 
 @pytest.fixture(scope="session")
