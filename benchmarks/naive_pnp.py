@@ -6,7 +6,11 @@ defaults) for the current camera, and the motion chained onto the previous pose.
 model, no refinement, no keyframes. A frame where PnP fails keeps the previous pose (and becomes the new
 reference). Keypoints are undistorted with the sequence's lens model when it has one, as any user of
 OpenCV would do; it is the same camera model the frontend gets. Written independently of
-`simulator.slam` (it imports only the sequence reader), so it can serve as an outside reference.
+`simulator.slam` (it imports only the sequence readers), so it can serve as an outside reference.
+
+On a stereo sequence (rectified pairs) the depth image is OpenCV's block matching of the pair at full
+resolution (`cv2.StereoBM`, 64 disparities: depths from 0.75 m at EuRoC's 0.11 m x 436 px; 15 x 15 blocks,
+the values of OpenCV's tutorial), depth = fx * baseline / disparity: the naive stereo baseline.
 """
 
 from __future__ import annotations
@@ -16,6 +20,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from simulator.camera import StereoCamera
+from simulator.world.euroc import StereoSequence
 from simulator.world.tum import TumSequence
 
 N_FEATURES = 1000
@@ -35,8 +41,14 @@ def _undistort(uv: np.ndarray, K: np.ndarray, dist: np.ndarray | None) -> np.nda
     return cv2.undistortPoints(uv.reshape(-1, 1, 2), K, dist, P=K).reshape(-1, 2)
 
 
+def block_matching_depth_m(left: np.ndarray, right: np.ndarray, camera: StereoCamera) -> np.ndarray:
+    """(H, W) depth [m] of a rectified grey pair by OpenCV's block matcher, 0 where it finds no disparity."""
+    disparity = cv2.StereoBM.create(numDisparities=64, blockSize=15).compute(left, right).astype(np.float64) / 16.0
+    return np.where(disparity > 0, camera.bf / np.maximum(disparity, 1e-9), 0.0)
+
+
 def naive_pnp_odometry(
-    seq: TumSequence, frame_indices: list[int] | None = None, initial_pose: np.ndarray | None = None
+    seq: TumSequence | StereoSequence, frame_indices: list[int] | None = None, initial_pose: np.ndarray | None = None
 ) -> NaiveResult:
     """Track the given frames of `seq` (all by default) frame to frame."""
     indices = list(range(len(seq))) if frame_indices is None else list(frame_indices)
@@ -51,11 +63,16 @@ def naive_pnp_odometry(
     failed = 0
     for n, i in enumerate(indices):
         frame = seq[i]
-        gray = cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY)
+        gray = frame.rgb if frame.rgb.ndim == 2 else cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY)
+        if isinstance(seq, StereoSequence):
+            right = frame.right if frame.right.ndim == 2 else cv2.cvtColor(frame.right, cv2.COLOR_RGB2GRAY)
+            depth_m = block_matching_depth_m(gray, right, seq.camera)
+        else:
+            depth_m = frame.depth_m
         kps, desc = orb.detectAndCompute(gray, None)
         raw = np.array([k.pt for k in kps], np.float64).reshape(-1, 2)
         px = np.clip(np.rint(raw).astype(int), 0, [gray.shape[1] - 1, gray.shape[0] - 1])
-        z = frame.depth_m[px[:, 1], px[:, 0]].astype(np.float64) if len(px) else np.zeros(0)
+        z = depth_m[px[:, 1], px[:, 0]].astype(np.float64) if len(px) else np.zeros(0)
         uv = _undistort(raw, K, dist)
         if prev is not None and desc is not None and len(prev[1]):
             p_uv, p_desc, p_z = prev

@@ -1,6 +1,8 @@
-"""Pinhole RGB-D camera intrinsics shared by the world renderer, the frontend and the backend."""
+"""Pinhole camera models shared by the world renderer, the frontend and the backend: RGB-D, and rectified
+stereo pairs (the left camera's intrinsics and the baseline)."""
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 
@@ -37,6 +39,36 @@ class CameraIntrinsics:
         return np.stack([u, v], axis=1)
 
 
+class CameraType(StrEnum):
+    """What a robot's camera measures: colour and registered depth, or a rectified stereo pair."""
+
+    RGBD = "rgbd"
+    STEREO = "stereo"
+
+
+@dataclass(frozen=True)
+class StereoCamera:
+    """A rectified stereo pair: both images share `intrinsics` (the left camera's), rows are epipolar lines,
+    and the right camera sits `baseline_m` along the left camera's x axis."""
+
+    intrinsics: CameraIntrinsics
+    baseline_m: float
+
+    def __post_init__(self) -> None:
+        if not self.baseline_m > 0:
+            raise ValueError(f"baseline_m must be > 0, got {self.baseline_m}")
+
+    @property
+    def bf(self) -> float:
+        """baseline x focal length [m px]: depth = bf / disparity."""
+        return self.baseline_m * self.intrinsics.fx
+
+    def depth_m(self, disparity_px: np.ndarray) -> np.ndarray:
+        """Disparities [px] -> depths [m]; 0 where the disparity is not positive."""
+        d = np.asarray(disparity_px, dtype=np.float64)
+        return np.divide(self.bf, d, out=np.zeros_like(d), where=d > 0)
+
+
 # TUM fr1 calibration (the images carry some distortion; see ../shared/guides/conventions.md).
 TUM_FR1 = CameraIntrinsics(517.306408, 516.469215, 318.643040, 255.313989, 640, 480)
 TUM_DEFAULT = CameraIntrinsics(525.0, 525.0, 319.5, 239.5, 640, 480)
@@ -49,3 +81,10 @@ TUM_DEFAULT = CameraIntrinsics(525.0, 525.0, 319.5, 239.5, 640, 480)
 # (20 ms, used before) is not used. Rendered frames are global shutter (pybullet renders an instant).
 KINECT_V1_RGB_RATE_HZ = 30.0
 KINECT_V1_RGB_READOUT_S = 1.0 / KINECT_V1_RGB_RATE_HZ
+
+# EuRoC MAV's VI-sensor (MT9V034, global shutter): 752x480 grey at 20 Hz, cam0's pinhole intrinsics
+# (sensor.yaml of every EuRoC sequence) and the 0.110 m between cam0 and cam1 (the norm of the translation
+# between their T_BS). Rendered stereo rigs use it as a preset, without the lenses' distortion.
+EUROC_CAM0 = CameraIntrinsics(458.654, 457.296, 367.215, 248.375, 752, 480)
+EUROC_BASELINE_M = 0.110
+EUROC_RATE_HZ = 20.0

@@ -10,6 +10,7 @@ graphs, sequence lists): whatever is in them ends as one line naming the file, n
 - `check_finite`: NaN and infinity (`.inf`, `1e400`) anywhere in a document name their key path
   (`bad.yaml: link.uplink.bandwidth_mbps must be a finite number, got inf`).
 - `read_json`: the same for JSON files (nesting, decoding, non-finite numbers).
+- `read_opencv_yaml`: an OpenCV FileStorage YAML (`%YAML:1.0` first line, e.g. EuRoC's `sensor.yaml`).
 - `text_lines`, `finite_numbers`: line-based formats (traces, g2o graphs, TUM lists) name `file:line`.
 - `os_error_message`: an OSError (read-only, full, over-long path ...) as one line.
 
@@ -254,6 +255,20 @@ def read_yaml_mapping(path: Path | str, *, error: type[SlamsimError] = ConfigErr
     data = read_yaml(path, error=error)
     if data is None:
         raise error(f"{path}: the file is empty")
+    if not isinstance(data, dict):
+        raise error(f"{path}: expected a mapping of keys at the top level, got {type(data).__name__}")
+    return data
+
+
+def read_opencv_yaml(path: Path | str, *, error: type[SlamsimError] = ConfigError) -> dict[str, Any]:
+    """An OpenCV FileStorage YAML file (EuRoC's `sensor.yaml`, ORB-SLAM's settings) as a mapping: its first
+    line `%YAML:1.0` is a directive PyYAML does not accept, so it is dropped; the rest is plain YAML."""
+    text = read_text(path, error=error)
+    first, _, rest = text.partition("\n")
+    if first.startswith("%YAML:"):
+        text = "\n" + rest  # keep the line numbers of errors
+    data = parse_yaml(text, path, error=error)
+    check_finite(data, path, error=error)
     if not isinstance(data, dict):
         raise error(f"{path}: expected a mapping of keys at the top level, got {type(data).__name__}")
     return data

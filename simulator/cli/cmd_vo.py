@@ -1,4 +1,5 @@
-"""`slamsim vo SEQUENCE_DIR --out trajectory.tum`: the edge frontend alone on a TUM-layout sequence."""
+"""`slamsim vo SEQUENCE_DIR --out trajectory.tum`: the edge frontend alone on a TUM RGB-D or EuRoC ASL stereo
+sequence."""
 
 from __future__ import annotations
 
@@ -13,11 +14,12 @@ if TYPE_CHECKING:  # imported where used: the CLI starts without OpenCV
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "vo",
-        help="run the edge visual odometry on a TUM RGB-D layout sequence",
-        description="Track every frame of SEQUENCE_DIR (real TUM or rendered) and write the trajectory in "
-        "TUM format (image timestamps) plus a keyframe list <stem>.keyframes.txt beside it.",
+        help="run the edge visual odometry on a TUM RGB-D or EuRoC ASL stereo sequence",
+        description="Track every frame of SEQUENCE_DIR (real TUM or EuRoC, or rendered) and write the camera "
+        "trajectory in TUM format (image timestamps) plus a keyframe list <stem>.keyframes.txt beside it. A folder "
+        "with mav0/cam0 and mav0/cam1 is read as rectified stereo pairs (depth from epipolar ORB matching).",
     )
-    p.add_argument("sequence_dir", type=Path, help="directory with rgb.txt, depth.txt, rgb/, depth/")
+    p.add_argument("sequence_dir", type=Path, help="TUM: rgb.txt, depth.txt, rgb/, depth/; EuRoC: mav0/cam0, mav0/cam1")
     p.add_argument("--out", type=Path, default=Path("trajectory.tum"), help="trajectory file (TUM format)")
     p.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
     p.add_argument("--n-features", type=int, default=None, help="ORB features per frame")

@@ -54,6 +54,7 @@ from simulator.slam.features import Features, OrbExtractor, to_gray
 from simulator.slam.frontend_config import FrontendConfig
 from simulator.slam.keyframe import Keyframe
 from simulator.slam.keyframe_selection import KeyframeReason, KeyframeRule
+from simulator.slam.keypoint_depth import DepthImageKeypoints, FrameDepth, KeypointDepth, SensorImages
 from simulator.slam.local_map import LocalMap, WindowKeyframe
 from simulator.slam.matching import Matches, brute_force_match, guided_match
 from simulator.slam.measurements import DepthSampler, rolling_shutter_correct, undistort
@@ -75,6 +76,10 @@ class TrackingWork:
     refine_iterations: int = 0  # Gauss-Newton iterations over all refinement rounds
     map_points_created: int = 0
     depth_masked_detections: int = 0  # 1 if ORB ran inside the valid-depth mask (features.OrbExtractor)
+    stereo_features_extracted: int = 0  # ORB features of the right image (stereo)
+    stereo_pairs_compared: int = 0  # epipolar-candidate Hamming distances (stereo)
+    stereo_sad_windows: int = 0  # SAD windows of the sub-pixel search (stereo)
+    dense_disparity_cells: int = 0  # pixels x disparities of a keyframe's dense depth (stereo)
 
     def as_dict(self) -> dict[str, int]:
         return asdict(self)
@@ -121,6 +126,7 @@ class Frontend:
         initial_pose: np.ndarray | None = None,
         distortion: np.ndarray | None = None,
         rolling_shutter_readout_s: float = 0.0,
+        keypoint_depth: KeypointDepth | None = None,
     ) -> None:
         self.config = config
         # OpenCV (k1, k2, p1, p2, k3) of the RGB camera, or None for an ideal pinhole (rendered data)
@@ -151,9 +157,10 @@ class Frontend:
         self._lost_frames = 0  # consecutive frames neither tracked nor relocalized
         self._uv_rolling = np.zeros((0, 2), np.float32)  # this frame's undistorted keypoints before correction
         self._uv_global_shutter: np.ndarray | None = None
-        self._depth = DepthSampler(
+        # where keypoints get their depth: the depth image (RGB-D, default) or a stereo match (slam.stereo)
+        self._keypoint_depth = keypoint_depth or DepthImageKeypoints(DepthSampler(
             config.min_depth_m, config.max_depth_m, config.depth_patch_radius_px, config.depth_patch_max_inv_residual
-        )
+        ))
 
     # ------------------------------------------------------------------ public API
     @property
@@ -172,14 +179,21 @@ class Frontend:
         """Bytes held by the sliding window (W · m_win of eq. 1): map points, descriptors, poses."""
         return self.local_map.nbytes
 
-    def track(self, rgb: np.ndarray, depth_m: np.ndarray, timestamp_s: float) -> FrameResult:
+    def track(
+        self, rgb: np.ndarray, depth_m: np.ndarray | None, timestamp_s: float, right: np.ndarray | None = None
+    ) -> FrameResult:
+        """One frame: colour or grey image with its registered depth (RGB-D), or the rectified left image with
+        `depth_m` None and the `right` image (stereo, with a stereo `keypoint_depth`)."""
         cfg = self.config
         work = TrackingWork()
         self._timestamp_s = float(timestamp_s)
-        feats = self._extractor.extract(to_gray(rgb), depth_m)
+        gray = to_gray(rgb)
+        feats = self._extractor.extract(gray, depth_m)
         work.features_extracted = len(feats)
         work.depth_masked_detections = int(self._extractor.last_used_depth_mask)
-        z = self._depth.sample(feats.uv, depth_m)  # depth is registered to the (distorted) RGB pixels
+        # depth is registered to the (distorted) RGB pixels; a stereo pair is rectified
+        measured = self._keypoint_depth.measure(feats, SensorImages(gray, depth_m, right), work)
+        z = measured.keypoint_depth_m
         self._z = z
         if self.distortion is not None:
             feats.uv = undistort(feats.uv, self._K, self.distortion)
@@ -240,7 +254,7 @@ class Frontend:
         self._last_timestamp_s = float(timestamp_s)
         keyframe = None
         if reason is not KeyframeReason.NONE:
-            keyframe = self._make_keyframe(rgb, depth_m, timestamp_s, feats, z, est, work)
+            keyframe = self._make_keyframe(rgb, measured, timestamp_s, feats, z, est, work)
         return FrameResult(
             index=index,
             timestamp_s=float(timestamp_s),
@@ -413,7 +427,7 @@ class Frontend:
         return self._estimate(feats, z, matches, None, cfg.reloc_ransac_iterations, True, work)
 
     def _make_keyframe(
-        self, rgb: np.ndarray, depth_m: np.ndarray, timestamp_s: float, feats: Features, z: np.ndarray,
+        self, rgb: np.ndarray, measured: FrameDepth, timestamp_s: float, feats: Features, z: np.ndarray,
         est: _Estimate | None, work: TrackingWork,
     ) -> Keyframe:
         pose = self._pose.copy()
@@ -448,10 +462,12 @@ class Frontend:
             intrinsics=self.intrinsics,
             pose_world_cam=pose,
             rgb=np.ascontiguousarray(rgb, dtype=np.uint8).copy(),
-            depth_m=np.ascontiguousarray(depth_m, dtype=np.float32).copy(),
+            depth_m=np.ascontiguousarray(measured.image(work), dtype=np.float32).copy(),
             keypoints_uv=feats.uv.copy(),
             descriptors=feats.descriptors.copy(),
             segment=self._segment,
+            camera_type=self._keypoint_depth.camera_type,
+            baseline_m=self._keypoint_depth.baseline_m,
         )
         self._next_seq += 1
         self._last_kf_pose = pose

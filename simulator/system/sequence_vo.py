@@ -1,4 +1,5 @@
-"""Run the edge frontend alone over a TUM-layout sequence (real or rendered): trajectory, keyframes, timing."""
+"""Run the edge frontend alone over a sequence (TUM RGB-D or EuRoC ASL stereo layout, real or rendered):
+trajectory, keyframes, timing."""
 
 from __future__ import annotations
 
@@ -13,7 +14,10 @@ from simulator.camera import CameraIntrinsics
 from simulator.slam.frontend import FrameResult, Frontend
 from simulator.slam.frontend_config import FrontendConfig
 from simulator.slam.keyframe import Keyframe
-from simulator.world.tum import TumSequence, format_tum_line, write_tum_trajectory
+from simulator.slam.stereo import StereoKeypoints
+from simulator.world.euroc import StereoFrame, StereoSequence
+from simulator.world.sequences import Sequence, open_sequence
+from simulator.world.tum import RgbdFrame, TumSequence, format_tum_line, write_tum_trajectory
 
 log = logging.getLogger(__name__)
 
@@ -87,15 +91,29 @@ class VoResult:
 
 
 def frontend_for_sequence(
-    seq: TumSequence, config: FrontendConfig, agent_id: int = 0, initial_pose: np.ndarray | None = None
+    seq: Sequence, config: FrontendConfig, agent_id: int = 0, initial_pose: np.ndarray | None = None
 ) -> Frontend:
-    """A Frontend with the sequence's camera (intrinsics, distortion, rolling shutter) and mount."""
+    """A Frontend with the sequence's camera (intrinsics, distortion, rolling shutter) and mount; for a stereo
+    sequence, keypoint depths from its rectified pair and the depth residuals weighted by its real baseline."""
     if initial_pose is None:
         initial_pose = seq.base_T_cam if seq.base_T_cam is not None else np.eye(4)
+    if isinstance(seq, StereoSequence):
+        config = config.model_copy(update={"depth_baseline_m": seq.camera.baseline_m})
+        return Frontend(
+            config, seq.intrinsics, agent_id=agent_id, initial_pose=initial_pose,
+            keypoint_depth=StereoKeypoints(config, seq.camera),
+        )
     return Frontend(
         config, seq.intrinsics, agent_id=agent_id, initial_pose=initial_pose, distortion=seq.distortion,
         rolling_shutter_readout_s=seq.rolling_shutter_readout_s,
     )
+
+
+def track_frame(frontend: Frontend, frame: RgbdFrame | StereoFrame) -> FrameResult:
+    """One frame of either layout through the frontend."""
+    if isinstance(frame, StereoFrame):
+        return frontend.track(frame.rgb, None, frame.timestamp_s, right=frame.right)
+    return frontend.track(frame.rgb, frame.depth_m, frame.timestamp_s)
 
 
 def run_vo(
@@ -115,7 +133,7 @@ def run_vo(
     identity. Timing covers `Frontend.track` only (not PNG reading). `FrameRecord.index` is the position in
     the tracked list."""
     config = config or FrontendConfig()
-    seq = TumSequence(sequence_dir, intrinsics=intrinsics)
+    seq = open_sequence(sequence_dir) if intrinsics is None else TumSequence(sequence_dir, intrinsics=intrinsics)
     frontend = frontend_for_sequence(seq, config, agent_id=agent_id, initial_pose=initial_pose)
     if frame_indices is None:
         frame_indices = list(range(len(seq) if max_frames is None else min(max_frames, len(seq))))
@@ -127,7 +145,7 @@ def run_vo(
     for i, source_index in enumerate(frame_indices):
         frame = seq[source_index]
         t0 = time.perf_counter()
-        res: FrameResult = frontend.track(frame.rgb, frame.depth_m, frame.timestamp_s)
+        res: FrameResult = track_frame(frontend, frame)
         ms = (time.perf_counter() - t0) * 1e3
         stamps[i] = frame.timestamp_s
         poses[i] = res.pose_world_cam

@@ -2,19 +2,21 @@
 
 import struct
 import zlib
+from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from simulator.camera import TUM_FR1, CameraIntrinsics
+from simulator.camera import TUM_FR1, CameraIntrinsics, CameraType
 from simulator.errors import PacketError
 from simulator.slam.keyframe import Keyframe
 from simulator.slam.packet import (
     HEADER_LEN,
     PRELUDE_LEN,
     PRELUDE_STRUCT,
+    VERSION,
     decode_keyframe,
     encode_keyframe,
     packet_info,
@@ -142,9 +144,15 @@ def test_rejects_bad_magic():
         decode_keyframe(_repack(encode_keyframe(make_keyframe()), magic=b"PNG\0"))
 
 
-def test_rejects_wrong_version():
-    with pytest.raises(PacketError, match="unsupported packet version 2"):
-        decode_keyframe(_repack(encode_keyframe(make_keyframe()), version=2))
+@pytest.mark.parametrize("version", [0, 3, 65535])
+def test_rejects_unknown_versions(version):
+    with pytest.raises(PacketError, match=rf"unsupported packet version {version} \(this decoder reads versions 1 to 2\)"):
+        decode_keyframe(_repack(encode_keyframe(make_keyframe()), version=version))
+
+
+def test_rejects_a_version_2_packet_labelled_version_1():
+    with pytest.raises(PacketError, match="bad header length 224, expected 208 for version 1"):
+        decode_keyframe(_repack(encode_keyframe(make_keyframe()), version=1))
 
 
 @pytest.mark.parametrize("flags", [0x0009, 0x0051, 0x0101])
@@ -176,7 +184,7 @@ def _forge(kf: Keyframe, payload: bytes, raw_len: int, flags: int = 1, header: b
     good = encode_keyframe(kf, codec="none")
     header = good[PRELUDE_LEN : PRELUDE_LEN + HEADER_LEN] if header is None else header
     crc = zlib.crc32(payload, zlib.crc32(header))
-    return PRELUDE_STRUCT.pack(b"SKFP", 1, flags, HEADER_LEN, len(payload), raw_len, crc) + header + payload
+    return PRELUDE_STRUCT.pack(b"SKFP", VERSION, flags, HEADER_LEN, len(payload), raw_len, crc) + header + payload
 
 
 @pytest.mark.parametrize("codec", ["zlib", "zstd", "lz4"])
@@ -331,3 +339,70 @@ def test_rejects_header_values_a_crc_does_not_vouch_for(changes, message):
     kf, packet = _header_with(make_keyframe(8, 8, 1), **changes)
     with pytest.raises(PacketError, match=message):
         decode_keyframe(packet)
+
+
+# ---------------------------------------------------------------------------------- version 2: camera model
+GOLDEN = Path(__file__).resolve().parents[1] / "golden" / "packets"
+
+
+@pytest.mark.parametrize(("name", "depth_atol"), [("v1_zlib_float32_m.bin", 0.0), ("v1_none_uint16_mm.bin", 5e-4)])
+def test_version_1_packets_are_still_read(name, depth_atol):
+    """Packets written by the version-1 encoder (committed bytes) decode to the keyframe they held: an RGB-D
+    camera with a colour image."""
+    data = (GOLDEN / name).read_bytes()
+    assert packet_info(data).version == 1
+    kf = decode_keyframe(data)
+    assert_same(make_keyframe(h=6, w=8, n=3, seed=4), kf, depth_atol)
+    assert kf.camera_type is CameraType.RGBD and kf.baseline_m == 0.0 and kf.rgb.shape == (6, 8, 3)
+
+
+def make_stereo_keyframe(h: int = 48, w: int = 64, n: int = 20) -> Keyframe:
+    kf = make_keyframe(h, w, n)
+    kf.rgb = kf.rgb[:, :, 0].copy()
+    kf.camera_type, kf.baseline_m = CameraType.STEREO, 0.11
+    return kf
+
+
+@pytest.mark.parametrize("codec", CODECS)
+def test_stereo_grey_keyframe_round_trip(codec):
+    kf = make_stereo_keyframe()
+    data = encode_keyframe(kf, codec, LEVELS[codec])
+    assert packet_info(data).version == VERSION == 2
+    out = decode_keyframe(data)
+    assert_same(kf, out)
+    assert out.camera_type is CameraType.STEREO and out.baseline_m == 0.11 and out.rgb.shape == (48, 64)
+    assert len(encode_keyframe(kf, "none")) == raw_size(kf) == PRELUDE_LEN + HEADER_LEN + 48 * 64 * 5 + 20 * 40
+
+
+def _camera_fields(kf: Keyframe, camera_id: int, channels: int, baseline_m: float) -> bytes:
+    from simulator.slam.packet import HEADER_STRUCT
+
+    good = encode_keyframe(kf, codec="none")
+    fields = list(HEADER_STRUCT.unpack(good[PRELUDE_LEN : PRELUDE_LEN + HEADER_LEN]))
+    fields[30:] = [camera_id, channels, baseline_m]
+    return _forge(kf, good[PRELUDE_LEN + HEADER_LEN :], len(good) - PRELUDE_LEN - HEADER_LEN, 0,
+                  HEADER_STRUCT.pack(*fields))
+
+
+@pytest.mark.parametrize(("camera", "message"), [
+    ((2, 3, 0.0), r"unknown camera model: type 2"), ((0, 2, 0.0), r"unknown camera model: type 0, 2 image channels"),
+    ((1, 3, float("nan")), r"unknown camera model: .* baseline nan"), ((1, 3, 0.0), r"stereo camera's baseline"),
+    ((1, 3, -0.1), r"stereo camera's baseline"), ((1, 3, 5000.0), r"stereo camera's baseline"),
+    ((0, 3, 0.1), r"an RGB-D camera has no baseline, got baseline_m 0.1"),
+])
+def test_rejects_camera_models_that_are_not_one(camera, message):
+    with pytest.raises(PacketError, match=message):
+        decode_keyframe(_camera_fields(make_keyframe(8, 8, 1), *camera))
+
+
+def test_channels_that_disagree_with_the_payload_are_rejected():
+    """A colour packet relabelled grey declares the wrong payload size."""
+    with pytest.raises(PacketError, match="does not match the header"):
+        decode_keyframe(_camera_fields(make_keyframe(8, 8, 1), 0, 1, 0.0))
+
+
+def test_encoder_refuses_a_camera_model_that_is_not_one():
+    kf = make_stereo_keyframe()
+    kf.baseline_m = 0.0
+    with pytest.raises(ValueError, match="stereo camera's baseline"):
+        encode_keyframe(kf)
