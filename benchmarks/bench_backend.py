@@ -23,6 +23,7 @@ from simulator.paths import results_dir, shared_data_dir
 from simulator.rng import component_rng
 from simulator.slam.backend import CloudBackend
 from simulator.slam.backend_config import BackendConfig
+from simulator.slam.depth_scan import planar_scan
 from simulator.slam.fusion import fuse_grids
 from simulator.slam.keyframe import Keyframe
 from simulator.slam.pose_graph import FactorSpec, PoseGraph, diagonal_information, pose_key
@@ -162,6 +163,13 @@ def test_bench_backend(source):
         be.insert(k)
         be.keyframes.mark_in_graph(be.keyframes.get(k.agent_id, k.seq))
     results["insert_ms_per_keyframe"] = 1e3 * float((_now() - t0)[0]) / len(kfs)
+    scan_times = []
+    for k in kfs[:300]:  # the planar scan alone (part of insert): every depth column, every 2nd row
+        t0 = _now()
+        planar_scan(k.depth_m, k.intrinsics, k.pose_world_cam, cfg.z_min_m, cfg.z_max_m, cfg.max_range_m,
+                    cfg.min_depth_m, cfg.max_depth_m, cfg.scan_row_stride)
+        scan_times.append(_now() - t0)
+    results["planar_scan"] = _ms(scan_times)
     queries = _keyframes(source, 300, seed=2)[::3]
     q_times, r_times, verified, accepted = [], [], 0, 0
     for n, k in enumerate(queries):
@@ -195,7 +203,7 @@ def test_bench_backend(source):
         "accepted_per_query": accepted / len(queries),
     }
 
-    # --- occupancy update per keyframe (default config: stride 8, band 0.05-1.5 m, range 4 m) -------------
+    # --- occupancy update per keyframe (default config: a ray per depth column, band 0.05-1.5 m, range 4 m) -
     occ_times, cells = [], []
     recs = [be.keyframes.get(k.agent_id, k.seq) for k in kfs[:300]]
     for rec in recs:
@@ -205,7 +213,7 @@ def test_bench_backend(source):
     results["occupancy_update"] = {
         **_ms(occ_times),
         "cells_per_keyframe": float(np.mean(cells)),
-        "scan_points_per_keyframe": float(np.mean([len(r.scan_cam) for r in recs])),
+        "scan_rays_per_keyframe": float(np.mean([len(r.scan) for r in recs])),
     }
 
     # --- fused map for 3 agents: Algorithm 1, and a full loop-triggered reconstruction -------------------

@@ -47,12 +47,14 @@ SUMMARY_KEYS = (
     "malformed_rejected",
     "ape_rmse_edge_m",
     "ape_rmse_cloud_m",
+    "ape_rmse_collab_m",
     "rpe_rmse_edge_m",
     "rpe_rmse_cloud_m",
     "loops_intra",
     "loops_inter",
 )
 
+MAP_KEYS = ("coverage", "occupied_precision", "occupied_recall", "ghost_share")
 
 MAX_AGENT_COLUMNS = 4  # more agents than this: their spread (min / median / max), not a column each
 
@@ -85,6 +87,11 @@ def summary_table(metrics: dict[str, Any], title: str) -> Table:
             continue
         values = [a.get(key, "") for a in agents]
         table.add_row(key, _fmt(metrics[key]), *(_spread(values) if spread else map(_fmt, values)))
+    for key in MAP_KEYS:  # the maps against the scene's ground truth (rendered worlds)
+        if metrics.get("map", {}).get(key) is None:
+            continue
+        values = [a.get("map", {}).get(key, "") for a in agents]
+        table.add_row(f"map {key}", _fmt(metrics["map"][key]), *(_spread(values) if spread else map(_fmt, values)))
     for quantile in ("p50", "p99"):  # one row each, so a fleet's table fits 80 columns
         if metrics.get("upload_latency_s", {}).get(quantile) is None:
             continue

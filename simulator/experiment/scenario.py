@@ -15,7 +15,7 @@ from simulator.config_types import DurationS, NonNegativeDurationS, Seed, Strict
 from simulator.errors import ConfigError
 from simulator.input_files import read_yaml_mapping
 from simulator.paths import resolve_input_path
-from simulator.slam.backend_config import BackendConfig
+from simulator.slam.backend_config import Anchoring, BackendConfig
 from simulator.slam.frontend_config import FrontendConfig
 from simulator.system.config import (
     CloudConfig,
@@ -94,6 +94,8 @@ class Scenario(StrictModel):
             raise ValueError("mode: local runs the real backend: it needs source world or tum")
         if self.world is not None and self.agents != len(self.world.robots):
             raise ValueError(f"agents ({self.agents}) must equal the number of world.robots ({len(self.world.robots)})")
+        if self.backend.anchoring is Anchoring.KNOWN_INITIAL_POSES and self.source is not SourceKind.WORLD:
+            raise ValueError("backend.anchoring known_initial_poses needs source: world (the robots' start poses)")
         cell = self.link.agents_per_cell
         if cell is not None and cell > self.agents:
             raise ValueError(f"link.agents_per_cell ({cell}) is larger than agents ({self.agents})")

@@ -12,7 +12,13 @@ import pandas as pd
 import pyarrow.parquet as pq
 
 from simulator.experiment.store import SweepStore
-from simulator.experiment.summary_columns import AGENT_METRICS, CORE_METRICS, LATENCY_KEYS, OPTIONAL_METRICS
+from simulator.experiment.summary_columns import (
+    AGENT_METRICS,
+    CORE_METRICS,
+    LATENCY_KEYS,
+    MAP_METRICS,
+    OPTIONAL_METRICS,
+)
 from simulator.experiment.sweep import Sweep, SweepPoint
 from simulator.partial_folders import temporary_sibling
 
@@ -59,6 +65,9 @@ def point_row(sweep: Sweep, store: SweepStore, point: SweepPoint) -> dict[str, A
     for key in OPTIONAL_METRICS:
         if key in metrics:
             row[key] = _finite(metrics[key])
+    for key in MAP_METRICS:
+        if key in (metrics.get("map") or {}):
+            row[f"map_{key}"] = _finite(metrics["map"][key])
     for agent, values in sorted(metrics.get("agents", {}).items(), key=lambda kv: int(kv[0])):
         for key in AGENT_METRICS:
             if key in values:

@@ -18,12 +18,18 @@ DERIVED_COLUMNS = ("offered_load_mbps",)
 OPTIONAL_METRICS = (
     "ape_rmse_cloud_m", "ape_rmse_edge_m", "rpe_rmse_cloud_m", "rpe_rmse_edge_m", "loops_intra", "loops_inter",
     "loops_rejected", "keyframes_processed", "tracking_ms_median", "tracking_ms_mean", "runtime_s",
+    "ape_rmse_collab_m", "collab_agents",
 )
 AGENT_METRICS = (
     "keyframes_generated", "keyframes_processed", "cloud_input_kf_ratio", "q_max", "ape_rmse_cloud_m",
-    "ape_rmse_edge_m",
+    "ape_rmse_edge_m", "ape_rmse_collab_m", "anchored_in_global_frame",
 )
-SUMMARY_COLUMNS = frozenset((*POINT_COLUMNS, *CORE_METRICS, *LATENCY_COLUMNS, *DERIVED_COLUMNS, *OPTIONAL_METRICS))
+# metrics.map (the fused map against the scene's ground truth) as map_<key> columns
+MAP_METRICS = ("coverage", "free_precision", "occupied_precision", "occupied_recall", "ghost_share", "agents_fused")
+MAP_COLUMNS = tuple(f"map_{key}" for key in MAP_METRICS)
+SUMMARY_COLUMNS = frozenset(
+    (*POINT_COLUMNS, *CORE_METRICS, *LATENCY_COLUMNS, *DERIVED_COLUMNS, *OPTIONAL_METRICS, *MAP_COLUMNS)
+)
 _AGENT_COLUMN = re.compile(r"agent\d+_.+")
 
 

@@ -5,7 +5,10 @@ Frames. Agent 0's odometry frame is the global frame. Every other agent starts i
 inter-agent loop with an anchored agent: that loop gives T_G_A = T_G_q Z^-1 ... (see `_anchor`), the
 agent's nodes are moved by T_G_A, its first-keyframe prior is dropped (the loop now holds it), and the
 whole graph is re-optimised in batch. Loops between two unanchored agents wait until one is anchored.
-Until anchored, an agent's poses and grid stay in its own frame and its grid is not fused.
+Until anchored, an agent's poses and grid stay in its own frame and its grid is not fused. With
+`anchoring: known_initial_poses` every agent is anchored from the start instead, by the transform from its
+odometry frame to agent 0's that the run knows (the robots' spawn poses): each agent's first keyframe
+gets the tight prior at its pose in the global frame, and inter-agent loops are constraints like any other.
 
 Per keyframe (`process`): one odometry between-factor to the nearest earlier keyframe of the same
 tracking segment (the nearest later one if it arrived first; a new segment starts with a weak prior at
@@ -22,14 +25,15 @@ from dataclasses import dataclass, field
 import gtsam
 import numpy as np
 
-from simulator.slam.backend_config import BackendConfig, InformationSource
+from simulator.slam.backend_config import Anchoring, BackendConfig, InformationSource
 from simulator.slam.bow_database import BowDatabase
 from simulator.slam.covisibility import CovisibilityConfig, covisibility_edges
+from simulator.slam.depth_scan import placement, planar_scan
 from simulator.slam.fusion import FusedMap, fuse_grids
 from simulator.slam.keyframe import Keyframe
 from simulator.slam.keyframe_db import KeyframeDatabase, KeyframeRecord, keypoint_points
 from simulator.slam.loop_closure import LoopDetector, LoopResult
-from simulator.slam.occupancy import InverseSensorModel, OccupancyGrid, depth_points_cam
+from simulator.slam.occupancy import InverseSensorModel, OccupancyGrid
 from simulator.slam.pose_graph import FactorKind, FactorSpec, PoseGraph, diagonal_information, pose_key
 from simulator.slam.vocabulary import Vocabulary, configured_vocabulary
 
@@ -76,8 +80,16 @@ class ProcessReport:
     anchored_agents: list[int] = field(default_factory=list)  # agents tied into the global frame now
 
 
+@dataclass(frozen=True)
+class RobotGeometry:
+    """What the run knows of its robots before they move (none of it is estimated, all of it is optional)."""
+
+    odometry_frames: dict[int, np.ndarray] | None = None  # agent -> T_global_odom, for known_initial_poses
+    camera_mount: np.ndarray | None = None  # base_T_cam of ground robots: depth scans are levelled by it
+
+
 class CloudBackend:
-    def __init__(self, config: BackendConfig, vocabulary: Vocabulary) -> None:
+    def __init__(self, config: BackendConfig, vocabulary: Vocabulary, robots: RobotGeometry | None = None) -> None:
         self.config = config
         self.vocabulary = vocabulary
         self.keyframes = KeyframeDatabase()
@@ -96,6 +108,13 @@ class CloudBackend:
         )
         self._grids: dict[int, OccupancyGrid] = {}
         self._anchors: dict[int, np.ndarray] = {0: np.eye(4)}  # agent -> T_global_odom
+        robots = robots or RobotGeometry()
+        self._known_frames = config.anchoring is Anchoring.KNOWN_INITIAL_POSES
+        if self._known_frames:
+            if not robots.odometry_frames:
+                raise ValueError("anchoring known_initial_poses needs each agent's odometry frame")
+            self._anchors = {int(a): np.asarray(t, dtype=np.float64) for a, t in robots.odometry_frames.items()}
+        self._base_T_cam = None if robots.camera_mount is None else np.asarray(robots.camera_mount, dtype=np.float64)
         self._priors: dict[int, list[tuple[int, int, bool]]] = {}  # agent -> [(spec index, seq, strong)]
         self._pending_inter: list[LoopResult] = []
         self._loops = {"intra": 0, "inter": 0}
@@ -118,15 +137,16 @@ class CloudBackend:
         cfg = self.config
         intr = kf.intrinsics
         bow, nodes = self.vocabulary.transform_with_nodes(kf.descriptors, cfg.match_level)
-        scan = depth_points_cam(
+        scan = planar_scan(
             kf.depth_m,
-            intr.fx,
-            intr.fy,
-            intr.cx,
-            intr.cy,
-            cfg.pixel_stride,
+            intr,
+            self._scan_level(np.asarray(kf.pose_world_cam, dtype=np.float64)),
+            cfg.z_min_m,
+            cfg.z_max_m,
+            cfg.max_range_m,
             cfg.min_depth_m,
-            min(cfg.max_depth_m, cfg.max_range_m),
+            cfg.max_depth_m,
+            cfg.scan_row_stride,
         )
         record = KeyframeRecord(
             entry=len(self.keyframes),
@@ -141,7 +161,7 @@ class CloudBackend:
             points_cam=keypoint_points(kf, cfg.min_depth_m, cfg.max_depth_m),
             bow=bow,
             desc_nodes=nodes,
-            scan_cam=scan,
+            scan=scan,
             rgb=kf.rgb.copy() if cfg.store_images else None,
             depth_m=kf.depth_m.copy() if cfg.store_images else None,
         )
@@ -230,7 +250,7 @@ class CloudBackend:
             self.graph.add_factor(FactorSpec(FactorKind.ODOM, (nb_key, key), z, odom_info))
             return
         first_of_agent = not any(r.in_graph for r in self.keyframes.agent_records(rec.agent_id))
-        strong = first_of_agent and (rec.agent_id == 0 or rec.agent_id not in self._anchors)
+        strong = first_of_agent and (rec.agent_id == 0 or rec.agent_id not in self._anchors or self._known_frames)
         prior = anchor @ rec.pose_odom_cam
         self.graph.add_node(key, prior)
         info = (
@@ -360,25 +380,26 @@ class CloudBackend:
     def _moved(self, agent: int) -> bool:
         """Did any of the agent's keyframes move (since it was ray-cast) by more than the thresholds?"""
         cfg = self.config
+        recs = [r for r in self.keyframes.agent_records(agent) if r.entry in self._cast_pose]
+        if not recs:
+            return False
         est = self.graph.estimate()
-        for rec in self.keyframes.agent_records(agent):
-            old = self._cast_pose.get(rec.entry)
-            if old is None:
-                continue
-            new = est.atPose3(pose_key(agent, rec.seq)).matrix()
-            if np.linalg.norm(new[:3, 3] - old[:3, 3]) > cfg.reconstruct_min_shift_m:
-                return True
-            cos = (np.trace(old[:3, :3].T @ new[:3, :3]) - 1.0) / 2.0
-            if np.arccos(np.clip(cos, -1.0, 1.0)) > cfg.reconstruct_min_rotation_rad:
-                return True
-        return False
+        old = np.stack([self._cast_pose[r.entry] for r in recs])
+        new = np.stack([est.atPose3(pose_key(agent, r.seq)).matrix() for r in recs])
+        shift = np.linalg.norm(new[:, :3, 3] - old[:, :3, 3], axis=1)
+        cos = (np.einsum("nij,nij->n", old[:, :3, :3], new[:, :3, :3]) - 1.0) / 2.0  # trace(old^T new)
+        turn = np.arccos(np.clip(cos, -1.0, 1.0))
+        return bool(np.any(shift > cfg.reconstruct_min_shift_m) or np.any(turn > cfg.reconstruct_min_rotation_rad))
 
     def _integrate(self, rec: KeyframeRecord, pose: np.ndarray | None = None) -> int:
-        cfg = self.config
         t = self.graph.pose(pose_key(rec.agent_id, rec.seq)) if pose is None else pose
         self._cast_pose[rec.entry] = t
-        pts = rec.scan_cam.astype(np.float64) @ t[:3, :3].T + t[:3, 3]
-        return self._grid(rec.agent_id).integrate_points(pts, t[:3, 3], cfg.z_min_m, cfg.z_max_m, cfg.max_range_m)
+        sensor_xy, heading = placement(t, self._scan_level(rec.pose_odom_cam), rec.scan)
+        return self._grid(rec.agent_id).integrate_scan(sensor_xy, heading, rec.scan)
+
+    def _scan_level(self, pose_odom_cam: np.ndarray) -> np.ndarray:
+        """The frame depth scans are levelled in: the robot base (by the known mount), else the odometry frame."""
+        return self._base_T_cam if self._base_T_cam is not None else pose_odom_cam
 
     def _rebuild_grid(self, agent: int) -> tuple[int, int]:
         grid = self._grid(agent)
@@ -397,10 +418,14 @@ class CloudBackend:
         grid = self._grids.get(agent_id)
         return grid if grid is not None else OccupancyGrid(self.config.resolution_m, self.model)
 
+    def fused_agents(self) -> list[int]:
+        """The agents whose grids enter the fused map: anchored in the global frame, with observed cells."""
+        return [a for a in sorted(self._grids) if a in self._anchors and self._grids[a].observed.any()]
+
     def fused_grid(self) -> FusedMap:
         """Algorithm 1 over the grids of the agents anchored in the global frame."""
         if self._fused is None or self._fused_dirty:
-            grids = [self._grids[a] for a in sorted(self._grids) if a in self._anchors]
+            grids = [self._grids[a] for a in self.fused_agents()]
             prob, box = fuse_grids(grids, self.config.p_unknown)
             res = self.config.resolution_m
             origin = (box[0] * res, box[1] * res) if box is not None else (0.0, 0.0)

@@ -22,6 +22,13 @@ class InformationSource(StrEnum):
     FIXED = "fixed"  # diagonal, from loop_sigma_rot_rad and loop_sigma_trans_m
 
 
+class Anchoring(StrEnum):
+    """How an agent's odometry frame gets tied into the global frame (agent 0's)."""
+
+    LOOP_CLOSURE = "loop_closure"  # by its first accepted inter-agent loop (nothing known in advance)
+    KNOWN_INITIAL_POSES = "known_initial_poses"  # from the start poses given with the run (as Gazebo spawns)
+
+
 class VocabularySource(BaseModel):
     """Where the bag-of-words vocabulary comes from: a DBoW2 file, or a tree trained from sequences."""
 
@@ -43,6 +50,8 @@ class BackendConfig(BaseModel):
     """Everything the cloud backend does per keyframe; defaults suit TUM-like RGB-D at about 2 Hz."""
 
     model_config = ConfigDict(extra="forbid")
+
+    anchoring: Anchoring = Anchoring.LOOP_CLOSURE
 
     # --- loop closure -------------------------------------------------------------------------
     loop_closure: bool = True
@@ -91,9 +100,11 @@ class BackendConfig(BaseModel):
     z_min_m: float = 0.05  # height band in the odometry frame (z up) whose points become obstacles
     z_max_m: float = 1.5
     max_range_m: float = Field(4.0, gt=0.0)
-    pixel_stride: int = Field(8, ge=1)  # depth pixels used: every stride-th row and column
+    scan_row_stride: int = Field(2, ge=1)  # planar scan: every depth column, every stride-th row
     l_occ: float = Field(0.85, gt=0.0)  # log-odds increment of an occupied observation
-    l_free: float = Field(-0.4, lt=0.0)  # log-odds increment of a free observation
+    # log-odds increment of a free observation: p_miss 0.35, so two views of a cell (or one beside a
+    # well-observed cell of another agent in the fused average) make it free on a saved map (p < 0.25)
+    l_free: float = Field(-0.62, lt=0.0)
     l_prior: float = 0.0  # L_0 (p = 0.5)
     l_min: float = -2.0  # clamping bounds
     l_max: float = 3.5

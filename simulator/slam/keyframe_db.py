@@ -2,8 +2,8 @@
 
 A record keeps what the backend needs after the packet is gone: the edge pose, ORB keypoints and
 descriptors, each keypoint's 3D point in the camera frame (from the depth image, NaN without a reading),
-the BoW vector, and the depth scan (sub-sampled 3D points) that re-projects into the occupancy grid after
-a loop. RGB and the full depth image are kept only if asked (`store_images`).
+the BoW vector, and the planar depth scan (one ray per image column) that is cast into the occupancy grid
+again after a loop. RGB and the full depth image are kept only if asked (`store_images`).
 """
 
 import logging
@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from simulator.camera import CameraIntrinsics
+from simulator.slam.depth_scan import PlanarScan
 from simulator.slam.frontend_config import FrontendConfig
 from simulator.slam.keyframe import Keyframe
 from simulator.slam.measurements import DepthSampler
@@ -34,7 +35,7 @@ class KeyframeRecord:
     points_cam: np.ndarray  # (N, 3) float32, NaN where the keypoint has no depth
     bow: BowVector
     desc_nodes: np.ndarray  # (N,) vocabulary node of each descriptor at the matching level
-    scan_cam: np.ndarray  # (M, 3) float32 depth points for the occupancy grid
+    scan: PlanarScan  # the depth image as a 2-D scan for the occupancy grid
     rgb: np.ndarray | None = None
     depth_m: np.ndarray | None = None
     in_graph: bool = False
@@ -45,7 +46,6 @@ class KeyframeRecord:
             self.keypoints_uv,
             self.descriptors,
             self.points_cam,
-            self.scan_cam,
             self.desc_nodes,
             self.bow.words,
             self.bow.weights,
@@ -54,7 +54,7 @@ class KeyframeRecord:
             arrays.append(self.rgb)
         if self.depth_m is not None:
             arrays.append(self.depth_m)
-        return int(sum(a.nbytes for a in arrays)) + 128
+        return int(sum(a.nbytes for a in arrays)) + self.scan.nbytes + 128
 
 
 _EDGE_TEST = FrontendConfig()  # the frontend's depth-discontinuity test (depth_patch_*), as the edge applies it

@@ -22,6 +22,10 @@ logger = logging.getLogger(__name__)
 
 OCCUPIED, FREE, UNKNOWN = 100, 0, -1
 PGM_OCCUPIED, PGM_FREE, PGM_UNKNOWN = 0, 254, 205
+# Probability -> trinary when a map is saved: map_saver's thresholds (Nav2 free_thresh_default 0.25,
+# occupied_thresh_default 0.65). The YAML keeps the loader's 0.196 / 0.65 (as ROS map_saver writes it),
+# which decodes the saved 0 / 254 / 205 pixels back to the same trinary cells.
+SAVE_OCCUPIED_ABOVE, SAVE_FREE_BELOW = 0.65, 0.25
 # The paper's figures: white free, green unknown, black occupied (RGB).
 PNG_FREE, PNG_UNKNOWN, PNG_OCCUPIED = (255, 255, 255), (0, 160, 0), (0, 0, 0)
 
@@ -46,12 +50,14 @@ class OccupancyMap:
     info: MapInfo
 
 
-def probability_to_trinary(prob: np.ndarray, info: MapInfo, p_unknown: float = -1.0) -> np.ndarray:
-    """Probabilities (with `p_unknown` sentinels) -> int8 100 / 0 / -1 by the map's thresholds."""
+def probability_to_trinary(
+    prob: np.ndarray, occupied_above: float, free_below: float, p_unknown: float = -1.0
+) -> np.ndarray:
+    """Probabilities (with `p_unknown` sentinels) -> int8 100 / 0 / -1 by the given thresholds."""
     out = np.full(prob.shape, UNKNOWN, dtype=np.int8)
     known = prob != p_unknown
-    out[known & (prob > info.occupied_thresh)] = OCCUPIED
-    out[known & (prob < info.free_thresh)] = FREE
+    out[known & (prob > occupied_above)] = OCCUPIED
+    out[known & (prob < free_below)] = FREE
     return out
 
 
@@ -154,9 +160,9 @@ def map_from_probability(
     resolution_m: float,
     origin_xy: tuple[float, float],
     p_unknown: float = -1.0,
-    occupied_thresh: float = 0.65,
-    free_thresh: float = 0.196,
+    occupied_above: float = SAVE_OCCUPIED_ABOVE,
+    free_below: float = SAVE_FREE_BELOW,
 ) -> OccupancyMap:
-    """A fused or per-agent probability grid (row 0 = lowest y) as a trinary map."""
-    info = MapInfo(resolution_m, (float(origin_xy[0]), float(origin_xy[1]), 0.0), occupied_thresh, free_thresh)
-    return OccupancyMap(probability_to_trinary(prob, info, p_unknown), info)
+    """A fused or per-agent probability grid (row 0 = lowest y) as a trinary map (map_saver's thresholds)."""
+    info = MapInfo(resolution_m, (float(origin_xy[0]), float(origin_xy[1]), 0.0))
+    return OccupancyMap(probability_to_trinary(prob, occupied_above, free_below, p_unknown), info)

@@ -1,27 +1,37 @@
-"""2D log-odds occupancy grid (paper eq. 5-7) fed by RGB-D depth images.
+"""2D log-odds occupancy grid (paper eq. 5-7) fed by planar depth scans.
 
 The grid lives on the fixed lattice of cells `[i * res, (i + 1) * res)` of its frame (the floor plane x-y
 of a z-up frame), so grids of the same resolution line up cell for cell whatever area they cover; the
 array grows on demand. Cells start at the prior L_0 and are "unknown" until a ray touches them.
 
-One keyframe is one observation z_t. For each ray from the sensor (its x-y position) to a depth point
-in the height band, at horizontal range r, every cell the segment [0, r + delta] passes through is
-classified by eq. 7 on its centre distance d_i: occupied if |r - d_i| < delta, free if d_i < r - delta,
-otherwise not updated (l_prior - L_0 = 0). Rays whose endpoints fall in one cell are cast once (to the
-first of them), which keeps a VGA depth image within a few milliseconds. The cell holding the endpoint
-is always occupied (already true under eq. 7 whenever delta >= res / sqrt(2)). A cell updated by several
-rays of one keyframe is updated once, occupied winning over free; then eq. 6 adds L_inv - L_0 and the
-result is clamped. The segment's cells are found exactly at its grid-line crossings (no sampling).
+One keyframe is one observation z_t: its depth image as a 2-D scan with one ray per image column
+(`depth_scan.planar_scan`), cast from the keyframe's current pose (`integrate_scan`). Eq. 7 along the
+rays: a ray ending on an obstacle at range r marks the cells it crosses with |r - d_i| < delta occupied
+(and always the cell holding its end) and clears the cells closer than r - delta; a ray without a
+return clears up to its range. The scan's rays are about one pixel (0.1 degree) apart, so instead of
+walking each of them to the sensor the cleared area is filled as the polygon through the sensor and the
+rays' clearing ends (rays further apart than `FAN_GAP_RAD`, e.g. on both
+sides of columns without any reading, close one polygon and start the next): a cell is free when its
+centre lies inside. A cell touched twice in one keyframe is updated once, occupied winning over free;
+then eq. 6 adds L_inv - L_0 and the result is clamped.
+
+`integrate_rays` is the same model walked ray by ray on exact grid-line crossings (`traversed_cells`),
+for sparse rays and as the reference the polygon fill is tested against.
 """
 
 import logging
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
+
+from simulator.slam.depth_scan import PlanarScan
 
 logger = logging.getLogger(__name__)
 
 _GROW_CELLS = 64  # pad the array by this many cells when it has to grow
+FAN_GAP_RAD = 0.01  # adjacent scan rays further apart than this (about 5 columns at VGA) are not bridged
+_FILL_SHIFT = 8  # fractional bits of the polygon vertices handed to cv2.fillPoly
 
 
 @dataclass(frozen=True)
@@ -29,7 +39,7 @@ class InverseSensorModel:
     """Eq. 7's parameters (log-odds) and the clamping bounds."""
 
     l_occ: float = 0.85
-    l_free: float = -0.4
+    l_free: float = -0.62
     l_prior: float = 0.0
     l_min: float = -2.0
     l_max: float = 3.5
@@ -48,22 +58,21 @@ def probability(log_odds_values: np.ndarray) -> np.ndarray:
 
 
 def traversed_cells(
-    sensor_xy: np.ndarray, directions: np.ndarray, lengths: np.ndarray, resolution_m: float
+    start_xy: np.ndarray, directions: np.ndarray, lengths: np.ndarray, resolution_m: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Cells (M, 2) int64 (ix, iy) crossed by the segments sensor + t * dir, t in [0, length], and the
-    index (M,) of the ray each belongs to. Exact: the start cell, plus the cell entered at every grid-line
-    crossing (a crossing through a cell corner counts on both axes); a cell may appear more than once."""
+    """Cells (M, 2) int64 (ix, iy) crossed by the segments start + t * dir, t in [0, length], and the
+    index (M,) of the ray each belongs to; `start_xy` is one point (2,) for all rays or one per ray (R, 2).
+    Exact: the start cell, plus the cell entered at every grid-line crossing (a crossing through a cell
+    corner counts on both axes); a cell may appear more than once."""
     res = resolution_m
-    cells_out = []
-    rays_out = []
     n_rays = len(lengths)
-    start = np.floor(sensor_xy / res).astype(np.int64)
-    cells_out.append(np.broadcast_to(start, (n_rays, 2)))
-    rays_out.append(np.arange(n_rays))
+    starts = np.broadcast_to(np.asarray(start_xy, dtype=np.float64), (n_rays, 2))
+    cells_out = [np.floor(starts / res).astype(np.int64)]
+    rays_out = [np.arange(n_rays)]
     for axis in (0, 1):
         other = 1 - axis
         d = directions[:, axis]
-        s = sensor_xy[axis]
+        s = starts[:, axis]
         e = s + d * lengths
         lo = np.ceil(np.minimum(s, e) / res).astype(np.int64)
         hi = np.floor(np.maximum(s, e) / res).astype(np.int64)
@@ -76,10 +85,11 @@ def traversed_cells(
         offsets = np.cumsum(count) - count
         k = lo[ray] + (np.arange(total) - offsets[ray])
         # k * res and s / res round differently: a crossing counted at the segment's end can come out
-        # a hair beyond it (with a direction of 1e-92 far beyond): it is at the end
-        t = np.clip((k * res - s) / d[ray], 0.0, lengths[ray])
+        # a hair beyond it (with a subnormal direction the quotient overflows): it is at the end
+        with np.errstate(over="ignore"):
+            t = np.clip((k * res - s[ray]) / d[ray], 0.0, lengths[ray])
         # the other coordinate just past the crossing, so a crossing through a corner enters the diagonal cell
-        o = np.floor((sensor_xy[other] + directions[ray, other] * (t + 1e-9)) / res).astype(np.int64)
+        o = np.floor((starts[ray, other] + directions[ray, other] * (t + 1e-9)) / res).astype(np.int64)
         cell = np.empty((total, 2), dtype=np.int64)
         cell[:, axis] = k - (d[ray] < 0)  # the cell the segment enters at this crossing
         cell[:, other] = o
@@ -129,68 +139,94 @@ class OccupancyGrid:
         self.origin_cell = np.array([ix_min, iy_min], dtype=np.int64)
 
     # ---------------------------------------------------------------- updates
-    def integrate_rays(self, sensor_xy: np.ndarray, endpoints_xy: np.ndarray) -> int:
-        """One observation: rays from `sensor_xy` (2,) to `endpoints_xy` (R, 2). Returns cells updated."""
+    def integrate_rays(self, sensor_xy: np.ndarray, endpoints_xy: np.ndarray, hit: np.ndarray | None = None) -> int:
+        """One observation: rays from `sensor_xy` (2,) to `endpoints_xy` (R, 2), each ending on an obstacle
+        unless `hit` (R,) says it is free up to its end. Returns the cells updated."""
         m = self.model
         res = self.resolution_m
         sensor_xy = np.asarray(sensor_xy, dtype=np.float64)
         endpoints_xy = np.asarray(endpoints_xy, dtype=np.float64).reshape(-1, 2)
+        hits = np.ones(len(endpoints_xy), dtype=bool) if hit is None else np.asarray(hit, dtype=bool)
         diff = endpoints_xy - sensor_xy
         r = np.hypot(diff[:, 0], diff[:, 1])
         keep = r > 1e-9
         if not np.any(keep):
             return 0
-        diff, r, endpoints_xy = diff[keep], r[keep], endpoints_xy[keep]
-        # Rays ending in the same cell are cast once (to the first such endpoint): they cross the same cells.
+        diff, r, endpoints_xy, hits = diff[keep], r[keep], endpoints_xy[keep], hits[keep]
         end_cells = np.floor(endpoints_xy / res).astype(np.int64)
-        e_lo = end_cells.min(axis=0)
-        e_key = (end_cells[:, 0] - e_lo[0]) * (int(end_cells[:, 1].max() - e_lo[1]) + 1) + (end_cells[:, 1] - e_lo[1])
-        _, first = np.unique(e_key, return_index=True)
-        first.sort()
-        diff, r, end_cells = diff[first], r[first], end_cells[first]
         directions = diff / r[:, None]
-        cells, ray = traversed_cells(sensor_xy, directions, r + m.delta_m, res)
+        reach = np.where(hits, r + m.delta_m, r)
+        cells, ray = traversed_cells(sensor_xy, directions, reach, res)
         d = np.hypot((cells[:, 0] + 0.5) * res - sensor_xy[0], (cells[:, 1] + 0.5) * res - sensor_xy[1])
-        rr = r[ray]
-        occ = np.abs(rr - d) < m.delta_m
-        free = d < rr - m.delta_m
+        rr, rh = r[ray], hits[ray]
+        occ = rh & (np.abs(rr - d) < m.delta_m)
+        free = np.where(rh, d < rr - m.delta_m, d < rr)
         # Every crossed cell lies in the box of the segments' ends (one cell of margin against rounding).
-        far = sensor_xy + directions * (r + m.delta_m)[:, None]
+        far = sensor_xy + directions * reach[:, None]
         lo_xy = np.floor(np.minimum(far.min(axis=0), sensor_xy) / res).astype(np.int64) - 1
         hi_xy = np.floor(np.maximum(far.max(axis=0), sensor_xy) / res).astype(np.int64) + 2
         self._ensure(int(lo_xy[0]), int(lo_xy[1]), int(hi_xy[0]), int(hi_xy[1]))
-        ox, oy = (int(v) for v in self.origin_cell)
         # Scratch over the touched box: 1 = free, 2 = occupied (written last, so it wins).
         bw, bh = int(hi_xy[0] - lo_xy[0]), int(hi_xy[1] - lo_xy[1])
         flat = (cells[:, 1] - lo_xy[1]) * bw + (cells[:, 0] - lo_xy[0])
-        scratch = np.zeros(bh * bw, dtype=np.int8)
+        scratch = np.zeros(bh * bw, dtype=np.uint8)
         scratch[flat[free]] = 1
         scratch[flat[occ]] = 2
-        scratch[(end_cells[:, 1] - lo_xy[1]) * bw + (end_cells[:, 0] - lo_xy[0])] = 2
-        y0, x0 = int(lo_xy[1]) - oy, int(lo_xy[0]) - ox
-        view = self.log_odds[y0 : y0 + bh, x0 : x0 + bw]
-        seen = self.observed[y0 : y0 + bh, x0 : x0 + bw]
-        scratch2 = scratch.reshape(bh, bw)
-        occ_mask = scratch2 == 2
-        free_mask = scratch2 == 1
+        ends = end_cells[hits]
+        scratch[(ends[:, 1] - lo_xy[1]) * bw + (ends[:, 0] - lo_xy[0])] = 2
+        return self._apply(scratch.reshape(bh, bw), int(lo_xy[0]), int(lo_xy[1]))
+
+    def integrate_scan(self, sensor_xy: np.ndarray, heading_rad: float, scan: PlanarScan) -> int:
+        """One observation: `scan`'s rays from `sensor_xy` (2,), bearing 0 along `heading_rad`.
+        Returns the cells updated."""
+        if len(scan) == 0:
+            return 0
+        m = self.model
+        res = self.resolution_m
+        s = np.asarray(sensor_xy, dtype=np.float64)
+        angle = heading_rad + scan.bearing_rad.astype(np.float64)
+        direction = np.stack([np.cos(angle), np.sin(angle)], axis=1)
+        r = scan.range_m.astype(np.float64)
+        ends = s + direction * r[:, None]
+        clear = np.where(scan.hit, np.maximum(r - m.delta_m, 0.0), r)  # eq. 7: free before r - delta
+        clear_ends = s + direction * clear[:, None]
+        lo = np.floor(np.minimum(ends.min(axis=0), s) / res).astype(np.int64) - 1
+        hi = np.floor(np.maximum(ends.max(axis=0), s) / res).astype(np.int64) + 2
+        self._ensure(int(lo[0]), int(lo[1]), int(hi[0]), int(hi[1]))
+        bw, bh = int(hi[0] - lo[0]), int(hi[1] - lo[1])
+        scratch = np.zeros((bh, bw), dtype=np.uint8)
+        # Pixel (i, j) of the scratch is cell lo + (i, j); OpenCV puts pixel centres on integer coordinates.
+        scale = float(1 << _FILL_SHIFT)
+        to_px = lambda p: np.rint((p / res - lo - 0.5) * scale).astype(np.int32)  # noqa: E731
+        breaks = np.flatnonzero(np.diff(scan.bearing_rad) > FAN_GAP_RAD) + 1
+        sensor_px = to_px(s[None, :])
+        fans = [np.concatenate([sensor_px, to_px(clear_ends[a:b])]) for a, b in zip(
+            np.concatenate([[0], breaks]), np.concatenate([breaks, [len(r)]]), strict=True)]
+        cv2.fillPoly(scratch, fans, 1, lineType=cv2.LINE_8, shift=_FILL_SHIFT)
+        # Eq. 7's occupied band |r - d_i| < delta: the cells the ray crosses near its end, plus the end cell.
+        h = scan.hit
+        back = np.minimum(r[h], m.delta_m + res)
+        cells, ray = traversed_cells(ends[h] - direction[h] * back[:, None], direction[h], back + m.delta_m, res)
+        d = np.hypot((cells[:, 0] + 0.5) * res - s[0], (cells[:, 1] + 0.5) * res - s[1])
+        band = cells[np.abs(r[h][ray] - d) < m.delta_m] - lo
+        end_cells = np.floor(ends[h] / res).astype(np.int64) - lo
+        scratch[band[:, 1], band[:, 0]] = 2
+        scratch[end_cells[:, 1], end_cells[:, 0]] = 2
+        return self._apply(scratch, int(lo[0]), int(lo[1]))
+
+    def _apply(self, scratch: np.ndarray, x0: int, y0: int) -> int:
+        """Eq. 6 over a box of this observation's classes (1 = free, 2 = occupied) at cell (x0, y0)."""
+        m = self.model
+        bh, bw = scratch.shape
+        ox, oy = (int(v) for v in self.origin_cell)
+        view = self.log_odds[y0 - oy : y0 - oy + bh, x0 - ox : x0 - ox + bw]
+        seen = self.observed[y0 - oy : y0 - oy + bh, x0 - ox : x0 - ox + bw]
+        occ_mask = scratch == 2
+        free_mask = scratch == 1
         view[occ_mask] = np.clip(view[occ_mask] + np.float32(m.l_occ - m.l_prior), m.l_min, m.l_max)
         view[free_mask] = np.clip(view[free_mask] + np.float32(m.l_free - m.l_prior), m.l_min, m.l_max)
         seen |= occ_mask | free_mask
         return int(np.count_nonzero(occ_mask) + np.count_nonzero(free_mask))
-
-    def integrate_points(
-        self, points_world: np.ndarray, sensor_world: np.ndarray, z_min_m: float, z_max_m: float, max_range_m: float
-    ) -> int:
-        """Points (N, 3) in this grid's z-up frame seen from `sensor_world` (3,): keep the height band
-        and the range, drop z, cast rays. Returns cells updated."""
-        pts = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
-        s = np.asarray(sensor_world, dtype=np.float64)
-        band = (pts[:, 2] >= z_min_m) & (pts[:, 2] <= z_max_m)
-        dist = np.linalg.norm(pts - s, axis=1)
-        pts = pts[band & (dist <= max_range_m)]
-        if len(pts) == 0:
-            return 0
-        return self.integrate_rays(s[:2], pts[:, :2])
 
     def reset(self) -> None:
         self.origin_cell = np.zeros(2, dtype=np.int64)
@@ -227,24 +263,3 @@ class OccupancyGrid:
 
     def nbytes(self) -> int:
         return int(self.log_odds.nbytes + self.observed.nbytes + self.origin_cell.nbytes)
-
-
-def depth_points_cam(
-    depth_m: np.ndarray,
-    fx: float,
-    fy: float,
-    cx: float,
-    cy: float,
-    stride: int,
-    min_depth_m: float,
-    max_depth_m: float,
-) -> np.ndarray:
-    """Every `stride`-th row and column of a depth image with a reading in [min, max] -> points (N, 3)
-    in the camera frame (x right, y down, z forward), float32."""
-    v, u = np.mgrid[0 : depth_m.shape[0] : stride, 0 : depth_m.shape[1] : stride]
-    z = depth_m[v, u].astype(np.float64)
-    ok = (z > min_depth_m) & (z <= max_depth_m) & np.isfinite(z)
-    z = z[ok]
-    x = (u[ok] - cx) * z / fx
-    y = (v[ok] - cy) * z / fy
-    return np.stack([x, y, z], axis=1).astype(np.float32)

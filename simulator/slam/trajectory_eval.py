@@ -1,4 +1,5 @@
-"""APE and RPE with evo: SE(3) Umeyama alignment, association by image timestamp."""
+"""APE and RPE with evo: SE(3) Umeyama alignment, association by image timestamp; per agent, or one
+alignment for all agents together (collaborative APE)."""
 
 import copy
 import logging
@@ -68,3 +69,44 @@ def combined_rmse(values: list[float | None]) -> float | None:
     if not present:
         return None
     return float(np.sqrt(np.mean(np.square(present))))
+
+
+def collaborative_ape(
+    agents: list[tuple[PoseTrajectory3D, np.ndarray, np.ndarray]],
+) -> tuple[float | None, list[float | None]]:
+    """Collaborative APE: every agent's (reference, timestamps_s, poses) associated by image timestamp as
+    in `ape_rmse`, then ONE SE(3) alignment (evo's Umeyama) of all agents' estimates together, so errors
+    between the agents' frames count. Returns (root mean square of the per-agent RMSEs, as the paper's
+    overall figure; the per-agent translation RMSEs under the shared alignment), None where < 3 poses match."""
+    pairs = [_associated(ref, trajectory(t, p)) for ref, t, p in agents]
+    present = [pair for pair in pairs if pair is not None]
+    if not present:
+        return None, [None] * len(agents)
+    # One trajectory of all agents' poses in turn; timestamps stay per agent (alignment ignores them).
+    ref_all = PoseTrajectory3D(
+        poses_se3=[p for ref, _ in present for p in ref.poses_se3],
+        timestamps=np.arange(sum(ref.num_poses for ref, _ in present), dtype=np.float64),
+    )
+    est_all = PoseTrajectory3D(
+        poses_se3=[p for _, est in present for p in est.poses_se3],
+        timestamps=np.arange(ref_all.num_poses, dtype=np.float64),
+    )
+    try:
+        est_all.align(ref_all, correct_scale=False)  # in place
+    except GeometryException:
+        log.info("degenerate joint trajectory for SE(3) alignment; aligning the origins instead")
+        est_all.align_origin(ref_all)
+    per_agent: list[float | None] = []
+    start = 0
+    for pair in pairs:
+        if pair is None:
+            per_agent.append(None)
+            continue
+        ref, _ = pair
+        n = ref.num_poses
+        est = PoseTrajectory3D(poses_se3=est_all.poses_se3[start : start + n], timestamps=ref.timestamps)
+        start += n
+        ape = metrics.APE(metrics.PoseRelation.translation_part)
+        ape.process_data((ref, est))
+        per_agent.append(float(ape.get_statistic(metrics.StatisticsType.rmse)))
+    return combined_rmse(per_agent), per_agent

@@ -7,7 +7,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from simulator.slam.map_io import map_from_probability, write_map
-from simulator.slam.trajectory_eval import ape_rmse, combined_rmse, read_groundtruth, rpe_rmse
+from simulator.slam.trajectory_eval import ape_rmse, collaborative_ape, combined_rmse, read_groundtruth, rpe_rmse
+from simulator.system.map_evaluation import evaluate_maps
 from simulator.world.tum import TumSequence, write_tum_trajectory
 
 if TYPE_CHECKING:
@@ -35,10 +36,11 @@ def edge_frame_counts(tracked: np.ndarray, frames_done: int) -> dict[str, int]:
 
 
 def write_outputs(
-    run: "SlamRun", dirs: list[Path], work_dir: Path | None, end_s: float
+    run: "SlamRun", dirs: list[Path], work_dir: Path | None, end_s: float, base_dir: Path | None = None
 ) -> tuple[dict[int, dict[str, Any]], dict[str, Any]]:
     """Per-agent metrics and overall extras; trajectories and maps into `work_dir` if given."""
     agents: dict[int, dict[str, Any]] = {}
+    collab: list[tuple[int, Any, np.ndarray, np.ndarray]] = []  # anchored agents' cloud trajectories
     traj_dir = work_dir / "trajectories" if work_dir is not None else None
     if traj_dir is not None:
         traj_dir.mkdir(parents=True, exist_ok=True)
@@ -75,6 +77,8 @@ def write_outputs(
             if len(seqs) >= 3:
                 metrics["ape_rmse_cloud_m"] = ape_rmse(gt, cloud_t, cloud_poses)
                 metrics["rpe_rmse_cloud_m"] = rpe_rmse(gt, cloud_t, cloud_poses)
+                if not run.local and metrics["anchored_in_global_frame"]:
+                    collab.append((a, gt, cloud_t, cloud_poses))
         agents[a] = metrics
         if traj_dir is not None:
             write_tum_trajectory(traj_dir / f"agent{a}_edge.tum", edge_t, edge_poses)
@@ -98,9 +102,29 @@ def write_outputs(
         "tracking_ms_mean": _median_or_none([m["tracking_ms_mean"] for m in agents.values()]),
         "runtime_s": max(m["runtime_s"] for m in agents.values()),
     }
+    extra["ape_rmse_collab_m"], collab_agents = _collaborative(collab, agents)
+    extra["collab_agents"] = collab_agents
     if work_dir is not None:
         _write_maps(run, hosts, work_dir / "map")
+    map_overall, map_agents = evaluate_maps(run, dirs, work_dir / "map" if work_dir is not None else None, base_dir)
+    for a, values in map_agents.items():
+        agents[a]["map"] = values
+    if map_overall is not None:
+        extra["map"] = map_overall
     return agents, extra
+
+
+def _collaborative(
+    collab: list[tuple[int, Any, np.ndarray, np.ndarray]], agents: dict[int, dict[str, Any]]
+) -> tuple[float | None, int]:
+    """Collaborative APE over the anchored agents (one alignment for all, in the global frame); sets each
+    agent's `ape_rmse_collab_m` (None if it was not anchored). Returns (overall, agents counted)."""
+    overall, per_agent = collaborative_ape([(gt, t, poses) for _, gt, t, poses in collab])
+    for m in agents.values():
+        m["ape_rmse_collab_m"] = None
+    for (a, *_), value in zip(collab, per_agent, strict=True):
+        agents[a]["ape_rmse_collab_m"] = value
+    return overall, sum(v is not None for v in per_agent)
 
 
 def _write_maps(run: "SlamRun", hosts: list[Any], map_dir: Path) -> None:

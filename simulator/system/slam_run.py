@@ -26,6 +26,7 @@ from simulator.system.outcome import RunStatus, SimOutcome
 from simulator.system.replay_cache import FrontendReplay, frontend_replays
 from simulator.system.run_vocabulary import run_vocabulary
 from simulator.system.slam_outputs import write_outputs
+from simulator.system.spawn_frames import robot_geometry
 from simulator.system.synthetic_source import BYTES_PER_MB
 
 log = logging.getLogger(__name__)
@@ -63,7 +64,7 @@ class SlamRun:
             self.hosts = {
                 a: BackendHost(
                     env,
-                    CloudBackend(seeded_backend_config(s), vocabulary),
+                    CloudBackend(seeded_backend_config(s), vocabulary, robot_geometry(s)),
                     self.edge_cpus[a],
                     cost,
                     s.timing,
@@ -79,7 +80,7 @@ class SlamRun:
             cloud_cpu = Processor(env, s.cloud.cores, s.cloud.speed, "cloud")
             shared = BackendHost(
                 env,
-                CloudBackend(seeded_backend_config(s), vocabulary),
+                CloudBackend(seeded_backend_config(s), vocabulary, robot_geometry(s)),
                 cloud_cpu,
                 cost,
                 s.timing,
@@ -178,7 +179,7 @@ def run_slam_system(spec: SystemSpec, base_dir: Path | None = None, work_dir: Pa
     vocabulary = run_vocabulary(spec, dirs)
     run = SlamRun(spec, replays, vocabulary)
     end_s = run.run()
-    agent_metrics, extra = write_outputs(run, dirs, work_dir, end_s)
+    agent_metrics, extra = write_outputs(run, dirs, work_dir, end_s, base_dir)
     if run.failure_cause:
         extra["crashed_agent"] = run.crashed_agent
     agents = run.fabric.agent_outcomes({a: duplicate_rows(run.hosts[a].backend, a) for a in run.fabric.uploaders})

@@ -42,6 +42,14 @@ def _toward(value: float, target: float, max_step: float) -> float:
     return value + max(-max_step, min(max_step, target - value))
 
 
+def start_pose(robot: RobotConfig) -> tuple[float, float, float]:
+    """Where the robot is placed (x [m], y [m], yaw [rad]): its first waypoint, facing `start_yaw_deg` or
+    the second waypoint. Like a Gazebo spawn pose, it is known before anything moves."""
+    (x, y), (x1, y1) = (tuple(map(float, w)) for w in robot.waypoints_m[:2])
+    yaw = math.radians(robot.start_yaw_deg) if robot.start_yaw_deg is not None else math.atan2(y1 - y, x1 - x)
+    return x, y, yaw
+
+
 def simulate(robot: RobotConfig, n_frames: int, rate_hz: float) -> PlanarTrajectory:
     """Poses of the robot at frames 0..n_frames-1 (frame k at time k / rate_hz)."""
     wps = [tuple(map(float, w)) for w in robot.waypoints_m]
@@ -49,11 +57,7 @@ def simulate(robot: RobotConfig, n_frames: int, rate_hz: float) -> PlanarTraject
     w_max, alpha = math.radians(robot.turn_rate_dps), math.radians(robot.turn_accel_dps2)
     dt = 1.0 / (rate_hz * SUBSTEPS)
 
-    x, y = wps[0]
-    if robot.start_yaw_deg is not None:
-        yaw = math.radians(robot.start_yaw_deg)
-    else:
-        yaw = math.atan2(wps[1][1] - y, wps[1][0] - x)
+    x, y, yaw = start_pose(robot)
     v = w = 0.0
     target, laps, done = 1, 0, False
     out = np.empty((n_frames, 3))

@@ -45,3 +45,13 @@ def test_a_fleet_gets_min_median_max_over_agents_and_fits_80_columns():
         "59",
         "109",
     ]  # median: lower middle
+
+
+def test_map_scores_get_a_row_each_overall_and_per_agent():
+    metrics = metrics_for(2)
+    metrics["map"] = {"coverage": 0.97, "ghost_share": 0.005, "agents_fused": 2}
+    metrics["agents"]["0"]["map"] = {"coverage": 0.9, "ghost_share": 0.01}
+    text = rendered(summary_table(metrics, "t"))
+    row = next(line for line in text.splitlines() if "map coverage" in line)
+    assert [c.strip() for c in row.split("│")[1:-1]] == ["map coverage", "0.97", "0.9", ""]
+    assert "map ghost_share" in text and "map occupied_recall" not in text

@@ -48,6 +48,8 @@ def write(tmp_path, text, name="bad.yaml"):
         ),
         ("protocol: {policy: drop_random}\n", r"protocol.policy must be one of"),
         ("agents: 2\nlink: {agents_per_cell: 5}\n", r"agents_per_cell \(5\) is larger than agents \(2\)"),
+        ("backend: {anchoring: known_initial_poses}\n", r"known_initial_poses needs source: world"),
+        ("backend: {anchoring: gps}\n", r"backend.anchoring must be one of"),
         ("protocol: {ack_timeout_ms: 5000, max_timeout_ms: 1000}\n", r"max_timeout_ms must be >= ack_timeout_ms"),
     ],
 )

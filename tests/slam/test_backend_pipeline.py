@@ -6,7 +6,7 @@ import pytest
 from pydantic import ValidationError
 
 from simulator.errors import DataError
-from simulator.slam.backend import CloudBackend
+from simulator.slam.backend import CloudBackend, RobotGeometry
 from simulator.slam.backend_config import BackendConfig
 from simulator.slam.keyframe import Keyframe
 from simulator.slam.vocabulary import orb_descriptors, train_vocabulary
@@ -241,3 +241,21 @@ def test_querying_an_agents_grid_creates_nothing(voc):
     assert not be.agent_grid(3).observed.any() and be.agent_map(3).prob.size == 0
     assert be.memory_bytes() == before
     assert be.agent_grid(3) is not be.agent_grid(3)  # nothing was stored
+
+
+def test_known_initial_poses_anchor_every_agent_from_the_start(frames, voc):
+    cfg = BackendConfig(**CFG, anchoring="known_initial_poses", loop_closure=False)
+    with pytest.raises(ValueError, match="known_initial_poses needs"):
+        CloudBackend(cfg, voc)
+    origin0, origin1 = frames[0][2], frames[60][2]
+    be = CloudBackend(cfg, voc, RobotGeometry({0: np.eye(4), 1: np.linalg.inv(origin0) @ origin1}))
+    assert be.agent_frame_anchored(1) and be.fused_agents() == []
+    be.process(kf(frames, 60, 1, origin1, seq=0))  # agent 1 first: placed by its known frame, no loop needed
+    be.process(kf(frames, 63, 1, origin1, seq=1))
+    be.process(kf(frames, 0, 0, origin0))
+    assert be.loops_accepted == {"intra": 0, "inter": 0}
+    for n, i in enumerate((60, 63)):
+        np.testing.assert_allclose(be.optimized_poses(1)[n][1], np.linalg.inv(origin0) @ frames[i][2], atol=1e-6)
+    assert be.fused_agents() == [0, 1]
+    fused = be.fused_grid()
+    assert (fused.prob != -1).sum() >= be.agent_grid(1).observed.sum()

@@ -40,7 +40,7 @@ def test_fuse_log_odds_grids_on_shared_lattice():
     g2.integrate_rays(np.array([0.35, 0.05]), np.array([[0.85, 0.05]]))  # cells x 3..8
     fused, box = fuse_grids([g1, g2], p_unknown=U)
     assert box == (0, 0, 9, 1)
-    pf, po = probability(-0.4), probability(0.85)
+    pf, po = probability(model.l_free), probability(model.l_occ)
     expected = [pf, pf, pf, pf, pf, (po + pf) / 2, pf, pf, po]
     np.testing.assert_allclose(fused[0], expected, rtol=1e-6)
 
@@ -51,3 +51,17 @@ def test_eq8_rotation_and_translation():
     # Rotated by 90 degrees the row becomes a column along +y, shifted to x in [4, 5].
     assert origin == pytest.approx((4.0, 0.0))
     np.testing.assert_array_equal(out[:, 0], [0.1, 0.9])
+
+
+def test_a_cell_one_agent_saw_once_stays_free_beside_another_agents_well_observed_one():
+    # Agent B's cell at the clamp (p = 0.12), agent A's seen once (p_miss = 0.35): the equal-weight mean
+    # 0.235 is free on the saved map (< 0.25), so the edges of one agent's view leave no unknown streaks.
+    model = InverseSensorModel()
+    once, many = probability(model.l_free), probability(model.l_min)
+    fused = merge_probability_grids([np.array([[once]]), np.array([[many]])], p_unknown=U)
+    from simulator.slam.map_io import map_from_probability
+
+    assert map_from_probability(fused, 0.05, (0.0, 0.0)).data[0, 0] == 0
+    assert map_from_probability(np.array([[once]]), 0.05, (0.0, 0.0)).data[0, 0] == -1  # alone: not yet
+    twice = probability(2 * model.l_free)
+    assert map_from_probability(np.array([[twice]]), 0.05, (0.0, 0.0)).data[0, 0] == 0

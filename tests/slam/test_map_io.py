@@ -48,9 +48,20 @@ def test_write_read_round_trip_and_colours(shared_data, tmp_path):
 
 
 def test_probability_thresholds():
-    prob = np.array([[0.1, 0.5, 0.9, -1.0]])
+    prob = np.array([[0.1, 0.5, 0.9, -1.0, 0.24, 0.26, 0.66]])
     m = map_from_probability(prob, 0.05, (1.0, 2.0))
-    np.testing.assert_array_equal(m.data, [[0, -1, 100, -1]])
+    # saved with map_saver's thresholds: free below 0.25, occupied above 0.65
+    np.testing.assert_array_equal(m.data, [[0, -1, 100, -1, 0, -1, 100]])
+
+
+def test_saved_maps_read_back_as_saved(tmp_path):
+    # The YAML carries the loader's thresholds (0.196 / 0.65): the unknown shade 205 (p = 0.196...) decodes
+    # as unknown, not as free, although cells up to p = 0.25 were saved as free.
+    m = map_from_probability(np.array([[0.24, 0.3, -1.0, 0.9]]), 0.05, (0.0, 0.0))
+    _, yaml_path = write_map(tmp_path / "m", m)
+    back = read_map(yaml_path)
+    np.testing.assert_array_equal(back.data, [[0, -1, -1, 100]])
+    assert back.info.free_thresh == pytest.approx(0.196)
 
 
 def test_bad_files_raise_data_error(tmp_path):

@@ -1,33 +1,25 @@
-"""Eq. 5-7 on a hand-made depth image whose answer is worked out by hand."""
+"""Eq. 5-7 on a hand-made ray whose answer is worked out by hand."""
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from simulator.slam.occupancy import (
     InverseSensorModel,
     OccupancyGrid,
-    depth_points_cam,
     log_odds,
     probability,
     traversed_cells,
 )
 
-# Camera at (0.025, 0.025, 0.5) looking along +x: cam z -> world x, cam x -> world -y, cam y -> world -z.
-R_WORLD_CAM = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-SENSOR = np.array([0.025, 0.025, 0.5])
+SENSOR = np.array([0.025, 0.025])
 MODEL = InverseSensorModel(l_occ=0.85, l_free=-0.4, l_prior=0.0, l_min=-2.0, l_max=3.5, delta_m=0.04)
 
 
 def _observe(grid: OccupancyGrid) -> int:
-    # 2x3 image, fx = fy = 1, cx = 1, cy = 0: pixel (u=1, v=0) looks straight ahead at 0.2 m;
-    # (u=1, v=1) is 0.6 m away but 0.6 m below the camera (z = -0.1, outside the band); (u=0, v=0) no reading.
-    depth = np.array([[0.0, 0.2, 0.0], [0.0, 0.6, 0.0]], dtype=np.float32)
-    pts_cam = depth_points_cam(depth, 1.0, 1.0, 1.0, 0.0, stride=1, min_depth_m=0.01, max_depth_m=5.0)
-    assert len(pts_cam) == 2
-    pts_world = pts_cam.astype(np.float64) @ R_WORLD_CAM.T + SENSOR
-    return grid.integrate_points(pts_world, SENSOR, z_min_m=0.05, z_max_m=1.5, max_range_m=4.0)
+    # One ray along +x from the sensor to an obstacle 0.2 m ahead.
+    return grid.integrate_rays(SENSOR, np.array([[0.225, 0.025]]))
 
 
 def test_log_odds_is_eq5_and_inverts():
@@ -46,7 +38,7 @@ def test_single_ray_follows_eq7():
     expected_l = np.array([-0.4, -0.4, -0.4, -0.4, 0.85])
     np.testing.assert_allclose(prob[0, :5], probability(expected_l))
     np.testing.assert_array_equal(prob[0, 5:], [-1.0, -1.0])
-    # Nothing else observed: the out-of-band point at 0.6 m cast no ray.
+    # Nothing else observed.
     assert grid.observed.sum() == 5
 
 
@@ -101,6 +93,7 @@ def _segment_meets_cell(s: np.ndarray, d: np.ndarray, length: float, cell: tuple
 
 
 @settings(max_examples=60, deadline=None)
+@example(sx=0.0, sy=0.85, angle=2.225073858507e-311, length=1.0)  # subnormal direction: t overflowed
 @given(
     sx=st.floats(-3, 3),
     sy=st.floats(-3, 3),

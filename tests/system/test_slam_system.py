@@ -51,7 +51,7 @@ def test_same_seed_gives_identical_metrics(cloud_run, tmp_path):
 
 
 def test_local_mode_crashes_out_of_memory_where_cloud_edge_completes(tmp_path):
-    budget = {"memory.budget_mb": 122.5, "protocol.budget_mb": 1.6, "edge.cores": 1}  # M_0 is 120 MB
+    budget = {"memory.budget_mb": 122.2, "protocol.budget_mb": 1.6, "edge.cores": 1}  # M_0 is 120 MB
     local = run_scenario(load_scenario(TUM, overrides={**budget, "mode": "local"}), out_dir=tmp_path / "local")
     assert local.status == "crashed" and local.failure_cause == "out of memory"
     assert 0 < local.metrics["keyframes_processed"] < local.metrics["agents"]["0"]["frames"]
@@ -59,7 +59,7 @@ def test_local_mode_crashes_out_of_memory_where_cloud_edge_completes(tmp_path):
     assert run["status"] == "crashed" and run["failure_cause"] == "out of memory"
     cloud = run_scenario(load_scenario(TUM, overrides=budget), out_dir=tmp_path / "cloud")
     assert cloud.status == "completed" and cloud.metrics["keyframes_dropped"] == 0
-    assert cloud.metrics["m_edge_max_bytes"] <= 122.5e6 < local.metrics["m_edge_max_bytes"]
+    assert cloud.metrics["m_edge_max_bytes"] <= 122.2e6 < local.metrics["m_edge_max_bytes"]
 
 
 def test_local_mode_backend_takes_cores_from_tracking(tmp_path):
