@@ -97,33 +97,45 @@ def _scene_of(label: str) -> str:
 
 
 def table_5(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRef]:
+    """Collaborative APE (one SE(3) alignment of all anchored agents' cloud trajectories in the global frame,
+    as the paper's "multi-agent collaborative APE RMSE") per agent and overall, beside the per-agent figure
+    (each agent aligned on its own, which hides errors between the agents' frames)."""
     columns = ["source", "method", "scene", "agents", "agent_1_m", "agent_2_m", "agent_3_m", "overall_m"]
-    ours = []
+    ours, per_agent_alignment, anchored = [], [], []
     for sweep in of_experiment(sweeps, "agents_scene"):
         for _, row in sweep.done.iterrows():
             label = str(row.get(sweep.x, row["scenario"]))
             agents = sum(1 for i in range(16) if _value(row, f"agent{i}_keyframes_generated") is not None)
-            ape = [_value(row, f"agent{i}_ape_rmse_cloud_m") for i in range(3)]
-            valid = [a for a in ape if a is not None]
-            overall = math.sqrt(sum(a * a for a in valid) / len(valid)) if valid else None
-            ours.append(("ours", "slamsim", _scene_of(label), agents, *ape, overall))
+            collab = [_value(row, f"agent{i}_ape_rmse_collab_m") for i in range(3)]
+            own = [_value(row, f"agent{i}_ape_rmse_cloud_m") for i in range(3)]
+            valid = [a for a in own if a is not None]
+            ours.append(("ours", "slamsim", _scene_of(label), agents, *collab, _value(row, "ape_rmse_collab_m")))
+            per_agent_alignment.append(math.sqrt(sum(a * a for a in valid) / len(valid)) if valid else None)
+            anchored.append(f"{_value(row, 'collab_agents') or 0}/{agents}")
     ours_frame = pd.DataFrame(ours, columns=columns)
     paper = pd.DataFrame([("paper", *r) for r in PAPER_TABLE_5], columns=columns)
-    text = "# Table 5: per-agent cloud APE RMSE by scene and number of agents\n\n"
-    text += "Overall = root mean square of the per-agent RMSE values (as in the paper).\n\n"
-    text += "## Ours beside the paper's\n\n"
+    text = "# Table 5: APE RMSE of Gazebo-style collaborative mapping by scene and number of agents\n\n"
+    text += ("Collaborative APE (the paper's figure): every agent's cloud trajectory in the global frame, associated "
+             "with the ground truth by image timestamp, then one SE(3) alignment for all agents together (evo), so "
+             "errors between the agents' frames count; agents never tied into the global frame have none. Overall "
+             "= root mean square of the per-agent values (as in the paper). `own_alignment_overall_m`: the same "
+             "with every agent aligned on its own.\n\n")
+    text += "## Ours beside the paper's (Proposed)\n\n"
     if ours_frame.empty or ours_frame["overall_m"].isna().all():
-        text += "_n/a: no agents_scene results with APE yet (link-only results carry none)._\n\n"
-        notes.add("Table 5: no agents_scene results with APE; paper values only")
+        text += "_n/a: no agents_scene results with collaborative APE yet (link-only results carry none)._\n\n"
+        notes.add("Table 5: no agents_scene results with collaborative APE; paper values only")
     else:
         proposed = {(s, a): o for m, s, a, *_, o in PAPER_TABLE_5 if m == "Proposed"}
         side = ours_frame.drop(columns=["source", "method"]).copy()
+        side["agents_in_global_frame"] = anchored
+        side["own_alignment_overall_m"] = per_agent_alignment
         side["paper_overall_m"] = [proposed.get((s, a)) for s, a in zip(side["scene"], side["agents"], strict=True)]
         text += markdown(side)
-    text += "\n## Paper (all methods; '-' = Fail or no agent)\n\n" + markdown(paper.drop(columns="source"))
+    text += ("\n## Paper (all methods, as reported; '-' = Fail: trajectory interruption in all three repeated "
+             "runs, or no such agent)\n\n") + markdown(paper.drop(columns="source"))
     md, _ = _write(pd.concat([ours_frame, paper], ignore_index=True), text, out, "table5_ape")
-    return [FigureRef("table5", md, "Table 5: per-agent and overall cloud APE RMSE, basic/extended x 2/3 agents",
-                      "table")]
+    return [FigureRef("table5", md, "Table 5: collaborative APE RMSE per agent and overall, basic/extended x 2/3 "
+                                    "agents, beside the paper's Proposed, Swarm-SLAM and CCM-SLAM rows", "table")]
 
 
 def table_6(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRef]:

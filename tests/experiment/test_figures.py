@@ -6,15 +6,16 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-from matplotlib.image import imsave
 
 from simulator.cli.main import main
 from simulator.experiment.figures import make_figures
 from simulator.experiment.figures.common import find_sweeps, new_figure
+from simulator.experiment.figures.maps import map_image
 from simulator.experiment.figures.network import our_knee_mbps, plot_bandwidth_ape, plot_bandwidth_ratio
 from simulator.experiment.sweep import load_sweep
 from simulator.experiment.sweep_runner import run_sweep
 from simulator.paths import PROJECT_ROOT
+from simulator.slam.map_io import MapInfo, OccupancyMap, write_map
 
 BASELINE = PROJECT_ROOT / "scenarios/link/baseline_2agents.yaml"
 SWEEPS = {
@@ -61,7 +62,7 @@ def test_link_only_results_draw_ratio_and_queue_panels_and_say_na_for_ape(link_r
     assert "ours: ratio < 0.95 bw: below 10 Mbit/s" in readme
     assert "| bw | bandwidth | 4 | 4 | 0 | 0 | yes |" in readme
     assert "- Fig. 9 (delay, jitter): no delay or jitter sweep results" in readme
-    assert "- Table 5: no agents_scene results with APE; paper values only" in readme
+    assert "- Table 5: no agents_scene results with collaborative APE; paper values only" in readme
     table6 = (tmp_path / "tables/table6_stress.md").read_text()
     assert "| st delay_ms=10 | cloud_edge (link-only) | 114 | completed | - | 1 | 120.9 |" in table6
     assert "| local | 1067 | crashed | out of memory |" in table6
@@ -84,17 +85,25 @@ def test_bandwidth_panels(link_results):
 
 
 def fake_slam_sweep(root, name, experiment, axis, rows, maps=False):
-    """A sweep folder shaped like the SLAM system's: summary with APE columns, run folders with maps."""
+    """A sweep folder shaped like the SLAM system's: summary with APE columns, run folders with maps (a
+    fused map and the scene's truth, in the same frame) and run.json map metrics."""
     sweep_dir = root / "runs" / "sweeps" / name
     records = []
     for i, (label, extra) in enumerate(rows):
         run_dir = sweep_dir / "runs" / f"{name}-{i}"
         (run_dir / "map").mkdir(parents=True)
-        (run_dir / "run.json").write_text(json.dumps({"status": "completed", "config": {}}))
+        metrics = {"agents": {"0": {}, "1": {}}, "map": {"coverage": 0.95 - 0.1 * i, "occupied_precision": 0.9,
+                                                         "occupied_recall": 0.97, "ghost_share": 0.02 + 0.1 * i,
+                                                         "agents_fused": 2}}
+        (run_dir / "run.json").write_text(json.dumps({"status": "completed", "config": {}, "metrics": metrics}))
         if maps:
-            grid = np.full((40, 60), 205, np.uint8)
-            grid[10:30, 10 + 10 * i: 20 + 10 * i] = 0
-            imsave(run_dir / "map/fused.png", grid, cmap="gray", vmin=0, vmax=255)
+            grid = np.full((40, 60), -1, np.int8)
+            grid[10:30, 10 + 10 * i : 20 + 10 * i] = 0
+            grid[5, :] = 100
+            write_map(run_dir / "map/fused", OccupancyMap(grid, MapInfo(0.05, (-1.0, -0.5, 0.0))))
+            truth = np.zeros((50, 70), np.int8)
+            truth[10, :] = 100
+            write_map(run_dir / "map/truth", OccupancyMap(truth, MapInfo(0.05, (-1.25, -0.75, 0.0))))
         records.append({"sweep": name, "experiment": experiment, "point": i, "repeat": 0, axis: label,
                         "scenario": name, "source": "world", "status": "completed", "run_dir": f"runs/{name}-{i}",
                         "cloud_input_kf_ratio": 1.0, **extra})
@@ -103,9 +112,24 @@ def fake_slam_sweep(root, name, experiment, axis, rows, maps=False):
                                                       "axes": [{"name": axis, "path": axis}]}))
 
 
+def test_map_image_draws_the_truth_faintly_under_the_fused_map():
+    fused = OccupancyMap(np.array([[0, 100], [-1, -1]], np.int8), MapInfo(1.0, (1.0, 0.0, 0.0)))
+    truth = OccupancyMap(np.array([[0, 0, 100], [0, 0, 100]], np.int8), MapInfo(1.0, (0.0, 0.0, 0.0)))
+    img = map_image(fused, truth)  # over the truth's box: x in [0, 3), y in [0, 2); image rows top-down
+    assert img.shape == (2, 3, 3)
+    assert tuple(img[1, 1]) == (255, 255, 255)  # free where the truth is free
+    assert tuple(img[1, 2]) == (0, 0, 0)  # occupied on a true wall: black
+    assert img[0, 2, 0] > 50 and img[0, 2, 1] < 160  # a true wall the map does not know: green tinted red
+    assert tuple(img[1, 0]) == (0, 160, 0)  # outside the fused map, no wall: unknown green
+
+
 def test_slam_shaped_results_fill_table5_table1_and_the_map_figures(tmp_path):
-    ape = lambda *v: {f"agent{i}_ape_rmse_cloud_m": x for i, x in enumerate(v)} | {  # noqa: E731
-        f"agent{i}_keyframes_generated": 100 for i in range(len(v))}
+    def ape(*v):
+        return {f"agent{i}_ape_rmse_cloud_m": x for i, x in enumerate(v)} | {
+            f"agent{i}_ape_rmse_collab_m": x + 0.01 for i, x in enumerate(v)} | {
+            f"agent{i}_keyframes_generated": 100 for i in range(len(v))} | {
+            "ape_rmse_collab_m": float(np.sqrt(np.mean(np.square(np.array(v) + 0.01)))), "collab_agents": len(v)}
+
     fake_slam_sweep(tmp_path, "scenes", "agents_scene", "scenario_file", [
         ("basic_2agents", ape(0.03, 0.04)), ("basic_3agents", ape(0.02, 0.03, 0.04)),
         ("extended_2agents", ape(0.05, 0.06))], maps=True)
@@ -116,16 +140,20 @@ def test_slam_shaped_results_fill_table5_table1_and_the_map_figures(tmp_path):
     refs = make_figures(tmp_path)
     assert [r.key for r in refs] == ["fig12", "fig4", "fig7", "table1", "table5", "table6"]
     table5 = (tmp_path / "tables/table5_ape.md").read_text()
-    assert "| basic | 2 | 0.030 | 0.040 | - | 0.035 | 0.025 |" in table5  # overall = RMS of the agents
-    assert "| basic | 3 | 0.020 | 0.030 | 0.040 | 0.031 | 0.028 |" in table5
-    assert "| extended | 2 | 0.050 | 0.060 | - | 0.055 | 0.044 |" in table5
+    # collaborative per agent and overall (RMS of the agents), agents tied in, own-alignment overall, paper's
+    assert "| basic | 2 | 0.040 | 0.050 | - | 0.045 | 2/2 | 0.035 | 0.025 |" in table5
+    assert "| basic | 3 | 0.030 | 0.040 | 0.050 | 0.041 | 3/3 | 0.031 | 0.028 |" in table5
+    assert "| extended | 2 | 0.060 | 0.070 | - | 0.065 | 2/2 | 0.055 | 0.044 |" in table5
     assert "| Proposed | basic | 2 | 0.019 | 0.032 | - | 0.025 |" in table5
+    assert "| CCM-SLAM | extended | 3 | - | - | - | - |" in table5
     table1 = (tmp_path / "tables/table1_runtime.md").read_text()
     assert "| rt | local | 12.5000 | 0.0250 | 0.0260 |" in table1
     assert "| freiburg1_desk | cloud | 23.9218 | 0.0163 | 0.0170 |" in table1
     readme = (tmp_path / "README.md").read_text()
-    assert "Fig. 4: cloud-side fused occupancy map of the basic scene (scenario_file = basic_2agents, " \
-           "scenario_file = basic_3agents)" in readme
+    assert ("Fig. 4: cloud-side fused occupancy map of the basic scene over the true obstacles (scenario_file = "
+            "basic_2agents: coverage 95.0 %, occupied precision 0.90 / recall 0.97, ghost 2.0 %, 2/2 agents fused; "
+            "scenario_file = basic_3agents: coverage 85.0 %") in readme
+    assert "loop closure off: 2.0 %, loop closure on: 12.0 %" in readme
     assert (tmp_path / "figures/fig12_loop_closure_maps.png").stat().st_size > 5_000
 
 
