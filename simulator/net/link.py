@@ -18,6 +18,7 @@ one, as to Linux `bfifo`/`pfifo` or Mahimahi's droptail: each that fits is admit
 packets that fit, a short last fragment still is) and uses capacity although the message is lost.
 """
 
+import itertools
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -106,9 +107,14 @@ class Link:
         self._empty_queue_admits = self.limit_packets if self.limit_packets is not None else 0
         self._queue: deque[tuple[float, float, int]] = deque()  # (curve start, curve end, packets)
         self._queued_packets = 0
+        # with jitter a message meets the queue after its sender's now: messages its join forgot were
+        # served may still be in service at that now (readings at now must count them)
+        self._served_later: deque[tuple[float, float, int]] = deque()
         self._served_to = -math.inf  # curve value at the end of the last admitted message (none yet)
         self._joined_s = -math.inf  # when the last message met the bottleneck (never decreases)
-        self._held_until, self._held_packets, self._held_bytes = -1.0, 0, 0  # unlimited rate, in an outage
+        # unlimited rate, in an outage: (until, packets, bytes) held; one attribute (CPython 3.11 keeps an
+        # instance's attributes fast only below 30: a 30th cost ~600 instructions per transmit)
+        self._held: tuple[float, int, int] = (-1.0, 0, 0)
 
     def _service_curve(self, config: LinkConfig, base_dir: Path | None) -> ServiceCurve | None:
         base: ServiceCurve | None
@@ -123,11 +129,19 @@ class Link:
         return base
 
     # --- queue state -------------------------------------------------------------------------
-    def _drain(self, served_now: float) -> int:
-        """Forget fully served messages; return the packets still waiting (head counted partially)."""
+    def _drain(self, served_now: float, sender_now_bytes: float = math.inf) -> int:
+        """Forget messages served by `served_now`, keeping those still in service at the sender's
+        now (`sender_now_bytes` on the curve, before a jittered join); return the packets still
+        waiting (head counted partially)."""
         queue = self._queue
         while queue and queue[0][1] <= served_now:
-            self._queued_packets -= queue.popleft()[2]
+            entry = queue.popleft()
+            self._queued_packets -= entry[2]
+            if entry[1] > sender_now_bytes:
+                later = self._served_later
+                while later and later[0][1] <= sender_now_bytes:
+                    later.popleft()  # (bounded without readings: served at the sender's now)
+                later.append(entry)
         if not queue:
             return 0
         start, end, packets = queue[0]
@@ -141,17 +155,29 @@ class Link:
         last = size - (packets - 1) * self.mtu
         return 1 if left <= last else 1 + math.ceil((left - last) / self.mtu)
 
+    def _keep_served_later(self, sender_now_bytes: float) -> None:
+        """Before a jittered join clears the queue: keep what is still in service at the sender's now."""
+        later = self._served_later
+        while later and later[0][1] <= sender_now_bytes:
+            later.popleft()
+        later.extend(entry for entry in self._queue if entry[1] > sender_now_bytes)
+
     def _unserved(self, now: float) -> tuple[float, int]:
         """(bytes, packets) admitted but not served by `now`, without changing the queue state for
-        later messages (which meet the bottleneck no earlier than the last one did)."""
+        later messages (which meet the bottleneck no earlier than the last one did). Readings come
+        at the simulation's now, which never decreases."""
         if self.curve is None:
-            return (float(self._held_bytes), self._held_packets) if now < self._held_until else (0.0, 0)
-        if not self._queue:
+            until, held_packets, held_bytes = self._held
+            return (float(held_bytes), held_packets) if now < until else (0.0, 0)
+        later = self._served_later
+        if not self._queue and not later:
             return 0.0, 0
         served_now = self.curve.bytes_by(now)
+        while later and later[0][1] <= served_now:
+            later.popleft()
         self._drain(self.curve.bytes_by(min(now, self._joined_s)))  # only what every later check drops too
         unserved_bytes, packets = 0.0, 0
-        for start, end, n in self._queue:
+        for start, end, n in itertools.chain(later, self._queue):
             if end <= served_now:
                 continue
             done = served_now - start
@@ -229,14 +255,17 @@ class Link:
                 joined = self._joined_s
         self._joined_s = joined
         served_now = joined * rate
+        sender_now_bytes = now * rate  # = served_now without jitter
         start = self._served_to
         if start <= served_now:  # idle: every message admitted before has been served
-            start = served_now
             if self._queued_packets:
+                if start > sender_now_bytes:  # the last one is still in service at the sender's now
+                    self._keep_served_later(sender_now_bytes)
                 self._queue.clear()
                 self._queued_packets = 0
+            start = served_now
         if (self._queued_packets or n_packets > self._empty_queue_admits) and self._admit(
-            served_now, start, n_packets, size_bytes
+            served_now, start, n_packets, size_bytes, sender_now_bytes
         )[0] < n_packets:  # (an empty queue that takes the whole message needs no check)
             stats.queue_full += 1
             return QUEUE_FULL, now
@@ -272,14 +301,20 @@ class Link:
             self._joined_s = joined
             rate = self._constant_rate  # set for a plain bandwidth limit: the curve inlined
             served_now = joined * rate if rate else curve.bytes_by(joined)
+            if joined == now:
+                sender_now_bytes = served_now
+            else:
+                sender_now_bytes = now * rate if rate else curve.bytes_by(now)
             start = self._served_to
             if start <= served_now:  # idle: every message admitted before has been served
-                start = served_now
                 if self._queued_packets:
+                    if start > sender_now_bytes:  # the last one is still in service at the sender's now
+                        self._keep_served_later(sender_now_bytes)
                     self._queue.clear()
                     self._queued_packets = 0
+                start = served_now
             if self._queued_packets or n_packets > self._empty_queue_admits:  # else it fits: skip the check
-                admitted, admitted_bytes = self._admit(served_now, start, n_packets, size_bytes)
+                admitted, admitted_bytes = self._admit(served_now, start, n_packets, size_bytes, sender_now_bytes)
                 if admitted < n_packets:
                     stats.queue_full += 1
                     if admitted and self.per_packet:  # fragments that fit still use the link (and are wasted)
@@ -310,18 +345,18 @@ class Link:
         if i < 0 or now >= self.outages[i, 1]:
             return now
         end = float(self.outages[i, 1])
-        if self._held_until != end:  # a new outage: its queue starts empty
-            self._held_until, self._held_packets, self._held_bytes = end, 0, 0
+        until, held_packets, held_bytes = self._held
+        if until != end:  # a new outage: its queue starts empty
+            held_packets, held_bytes = 0, 0
         admitted, admitted_bytes = self._fragments_that_fit(
-            self.limit_packets, self.limit_bytes, self._held_packets, self._held_bytes, n_packets, size_bytes
+            self.limit_packets, self.limit_bytes, held_packets, held_bytes, n_packets, size_bytes
         )
         if admitted < n_packets:
             if admitted and self.per_packet:  # fragments that fit wait in the queue too (and are wasted)
-                self._held_packets += admitted
-                self._held_bytes += admitted_bytes
+                held_packets, held_bytes = held_packets + admitted, held_bytes + admitted_bytes
+            self._held = (end, held_packets, held_bytes)
             return -1.0
-        self._held_packets += n_packets
-        self._held_bytes += size_bytes
+        self._held = (end, held_packets + n_packets, held_bytes + size_bytes)
         return end
 
     def _fragments_that_fit(
@@ -355,12 +390,14 @@ class Link:
             return (admitted, admitted * mtu) if self.per_packet else (0, 0)
         return n_packets, size_bytes
 
-    def _admit(self, served_now: float, start: float, n_packets: int, size_bytes: int) -> tuple[int, int]:
-        """(packets, bytes) of the message that fit in the drop-tail queue now."""
+    def _admit(
+        self, served_now: float, start: float, n_packets: int, size_bytes: int, sender_now_bytes: float
+    ) -> tuple[int, int]:
+        """(packets, bytes) of the message that fit in the drop-tail queue when it joins it."""
         if self.limit_bytes is not None:
             return self._fragments_that_fit(None, self.limit_bytes, 0, start - served_now, n_packets, size_bytes)
         if self.limit_packets is not None:
-            queued = self._drain(served_now) if self._queued_packets else 0
+            queued = self._drain(served_now, sender_now_bytes) if self._queued_packets else 0
             return self._fragments_that_fit(self.limit_packets, None, queued, 0.0, n_packets, size_bytes)
         return n_packets, size_bytes
 

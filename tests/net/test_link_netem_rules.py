@@ -97,3 +97,33 @@ def test_served_bytes_in_the_timeseries_are_flat_in_an_outage():
     admitted = uplink.stats.bytes_admitted
     assert admitted > 40 * 2 * 0.5e6  # retransmissions of copies whose ACK timed out in the outage
     assert served[-1] <= uplink.bytes_served <= admitted  # (a resent copy may still be on the link at the end)
+
+
+@pytest.mark.parametrize("queue", [{"packets": 1000}, {"bytes": 10_000_000}, {"packets": 3}])
+@pytest.mark.parametrize("bandwidth_mbps", [1.0, 7.0])
+def test_backlog_and_served_bytes_before_a_jittered_join_count_what_is_still_in_service(queue, bandwidth_mbps):
+    """With jitter the delay comes before the bottleneck: a message sent at `now` meets the queue
+    later, and the queue is drained to that moment. Readings at `now` must still count the earlier
+    messages the bottleneck has not finished (an independent FIFO reference: service starts at
+    max(join, previous end) and takes size / rate)."""
+    config = LinkConfig(bandwidth_mbps=bandwidth_mbps, delay_ms=50, jitter_ms=20, queue=queue)
+    link = Link(config, 3, "up", 1e4)
+    rate = bandwidth_mbps * 1e6 / 8
+    rng = np.random.default_rng(7)
+    sends = np.cumsum(rng.uniform(0.001, 0.08, 300))
+    sizes = rng.integers(200, 20_000, 300)
+    services: list[tuple[float, float]] = []  # (start, end) of service, admitted messages
+    last_join = -np.inf
+    delays = DelaySampler(0.050, 0.020, config.jitter_distribution, 0.0, component_rng(3, "up", "delay"))
+    for now, size in zip(sends, sizes, strict=True):
+        fate, _ = link.transmit(float(now), int(size))
+        join = max(now + delays.sample(), last_join)
+        last_join = join
+        if fate is not Fate.QUEUE_FULL:
+            start = max(join, services[-1][1]) if services else join
+            services.append((start, start + size / rate))
+        served = sum(min(end, now) - start for start, end in services if start < now)
+        assert link.bytes_served_by(float(now)) == pytest.approx(served * rate, abs=1e-6)
+        assert link.bytes_served_by(float(now)) <= link.capacity_bytes(0.0, float(now)) + 1e-6
+        in_service = sum(end - max(start, now) for start, end in services if end > now)
+        assert link.backlog_bytes(float(now)) == pytest.approx(in_service * rate, abs=1e-6)
