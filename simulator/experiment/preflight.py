@@ -13,8 +13,11 @@ killed, growing by gigabytes a minute. The estimate counts what a run keeps unti
   the samples, outage windows and an upper bound of the retransmission timeouts (agents x window x
   horizon / T_ack, or keyframes x max_retries; TCP's RTO at most every min_rto_ms).
 - rendered worlds: frames = agents x duration_s x camera.rate_hz; each is rendered once (about 14
-  frames/s on this 2-core machine), cached (0.68 MB at 640x480) and run through the frontend. Their
-  memory is not estimated (the frame limit bounds it); TUM runs are bounded by their sequences.
+  frames/s on this 2-core machine), cached (0.68 MB at 640x480) and run through the frontend; the
+  cloud keeps about 0.36 MB per keyframe (descriptors, keypoints, depth for the maps, pose-graph
+  state) on top of 255 MB (measured with `/usr/bin/time -v slamsim run` of basic_2agents at 20 and
+  60 s: 78 / 238 keyframes, 281 / 338 MB max RSS). The frame limit is reached before the memory
+  limit (100,000 frames: about 7.5 GB). TUM runs are bounded by their sequences.
 
 Limits: 8 GB of estimated memory, 10^9 events, 100,000 rendered frames.
 """
@@ -33,6 +36,8 @@ BYTES_PER_LINK_SAMPLE = 120.0
 BYTES_PER_OUTAGE_WINDOW = 16.0
 EVENTS_PER_KEYFRAME = 4.0
 FRAME_DISK_BYTES = 0.68e6
+SLAM_BASE_BYTES = 255e6
+BYTES_PER_SLAM_KEYFRAME = 0.36e6
 RENDER_FRAMES_PER_S = 14.0
 
 MAX_MEMORY_BYTES = 8e9
@@ -77,7 +82,8 @@ def estimate(scenario: Scenario) -> RunEstimate:
         frames_per_agent = math.ceil(scenario.duration_s * scenario.world.camera.rate_hz)
         frames = float(agents * frames_per_agent)
         keyframes = frames / 5  # about one keyframe every 5 frames (basic scene at 10 Hz: 1.9 Hz)
-        return RunEstimate(keyframes, keyframes * EVENTS_PER_KEYFRAME, BASE_BYTES, frames)  # memory: not estimated
+        memory = SLAM_BASE_BYTES + keyframes * BYTES_PER_SLAM_KEYFRAME
+        return RunEstimate(keyframes, keyframes * EVENTS_PER_KEYFRAME, memory, frames)
     if scenario.source is SourceKind.TUM:  # bounded by the sequences' own length
         return RunEstimate(0.0, 0.0, BASE_BYTES)
     cell = scenario.link.agents_per_cell

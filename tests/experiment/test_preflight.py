@@ -35,7 +35,8 @@ BASE = {"name": "big", "duration_s": 60}
     ({"link": {"transport": "tcp", "tcp": {"min_rto_ms": 1e-6, "initial_rto_ms": 1e-6, "max_rto_ms": 1e-6}}},
      r"about 3.6e11 events \(limit 1e9\).*; raise link.tcp.min_rto_ms, or pass --allow-large"),
     ({"source": "world", "duration_s": 20000, "world": {"scene": "basic", "robots": [{"waypoints_m": [[1, 1], [3, 1]]}]}},
-     r"about 200,000 rendered frames \(limit 100,000; about 4.0 h to render and 136 GB of frame cache\)"),
+     r"about 15 GB of memory \(limit 8 GB\) and 200,000 rendered frames \(limit 100,000; about 4.0 h to render "
+     r"and 136 GB of frame cache\), from 40,000 keyframes of 1 agents"),
 ])
 def test_huge_runs_are_refused_with_their_estimate(changes, message):
     scenario = scenario_from_dict({**BASE, **changes})
@@ -48,6 +49,16 @@ def test_the_benchmark_fleet_is_not_refused():
     fleet = scenario_from_dict({"name": "fleet", "duration_s": 3600, "agents": 100})
     assert estimate(fleet).memory_bytes < MAX_MEMORY_BYTES / 4
     check_run_size(fleet, "fleet.yaml")
+
+
+def test_a_rendered_runs_memory_grows_with_its_keyframes_and_stays_inside_at_the_frame_limit():
+    """The cloud keeps each keyframe (0.36 MB measured): memory grows with the run; at the frame limit
+    (100,000 frames, 20,000 keyframes) it is still under the memory limit, so the frame limit refuses first."""
+    world = {"scene": "basic", "robots": [{"waypoints_m": [[1, 1], [3, 1]]}]}
+    short, limit = (scenario_from_dict({**BASE, "source": "world", "duration_s": d, "world": world}) for d in (60, 10_000))
+    assert estimate(short).memory_bytes < estimate(limit).memory_bytes < MAX_MEMORY_BYTES
+    assert estimate(limit).memory_bytes - estimate(short).memory_bytes == pytest.approx((20_000 - 120) * 0.36e6)
+    check_run_size(limit, "limit.yaml")
 
 
 def test_cli_refuses_before_doing_anything(tmp_path):
