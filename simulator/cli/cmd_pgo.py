@@ -24,7 +24,9 @@ def register(sub: Any) -> None:
     )
     p.add_argument("file", type=Path, help="g2o file, 2D or 3D, with or without VERTEX lines")
     p.add_argument("--robust", choices=KERNELS, default="none", help="kernel on loop edges (|i - j| != 1)")
-    p.add_argument("--kernel-width", type=float, default=3.0, help="robust kernel width, whitened units")
+    p.add_argument(
+        "--kernel-width", type=float, default=3.0, help="Huber / Cauchy width, whitened units (GNC: 0.99 chi² quantile)"
+    )
     p.add_argument("--max-iterations", type=int, default=100, help="LM iteration cap")
     p.add_argument("--relative-tol", type=float, default=1e-5, help="LM relative error decrease to stop at")
     p.add_argument("--out", type=Path, default=None, help="write the optimised graph here (g2o)")

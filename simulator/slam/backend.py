@@ -101,7 +101,7 @@ class CloudBackend:
             relinearize_threshold=config.isam2_relinearize_threshold,
             batch_max_iterations=config.batch_max_iterations,
             batch_relative_tol=config.batch_relative_error_tol,
-            gnc_inlier_threshold=config.gnc_inlier_threshold,
+            gnc_inlier_probability=config.gnc_inlier_probability,
         )
         self.model = InverseSensorModel(
             config.l_occ, config.l_free, config.l_prior, config.l_min, config.l_max, config.delta_m

@@ -93,7 +93,8 @@ class BackendConfig(BaseModel):
     batch_after_loop: bool = True  # Levenberg-Marquardt over the whole graph after an accepted loop
     batch_max_iterations: int = Field(100, ge=1)
     batch_relative_error_tol: float = Field(1e-5, gt=0.0)
-    gnc_inlier_threshold: float = Field(3.0, gt=0.0)  # chi2-like bound of the TLS loss, whitened
+    # GNC-TLS: a loop is an inlier while its chi² is below this quantile of the chi² law of its dimension
+    gnc_inlier_probability: float = Field(0.99, gt=0.0, lt=1.0)
 
     # --- occupancy grid (eq. 5-7) -------------------------------------------------------------
     resolution_m: float = Field(0.05, gt=0.0)

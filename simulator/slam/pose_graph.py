@@ -152,7 +152,7 @@ class PoseGraph:
         relinearize_threshold: float = 0.1,
         batch_max_iterations: int = 100,
         batch_relative_tol: float = 1e-5,
-        gnc_inlier_threshold: float = 3.0,
+        gnc_inlier_probability: float = 0.99,
         dim: int = 3,
     ) -> None:
         if dim not in _SPACES:
@@ -164,7 +164,7 @@ class PoseGraph:
         self.relinearize_threshold = relinearize_threshold
         self.batch_max_iterations = batch_max_iterations
         self.batch_relative_tol = batch_relative_tol
-        self.gnc_inlier_threshold = gnc_inlier_threshold
+        self.gnc_inlier_probability = gnc_inlier_probability
         self.specs: list[FactorSpec | None] = []  # None = removed
         self._gaussian: list[gtsam.noiseModel.Base] = []  # per spec: its Gaussian noise model (built once)
         self._isam_index: dict[int, int] = {}  # spec index -> iSAM2 factor index
@@ -359,8 +359,14 @@ class PoseGraph:
             params.setLossType(gtsam.GncLossType.TLS)
             known = [pos for pos, i in enumerate(order) if self.specs[i].kind != FactorKind.LOOP]  # type: ignore[union-attr]
             params.setKnownInliers(known)
+            # GTSAM's GNC sets its first mu from the residuals at the values it is given and starts every
+            # stage from them: from the plain optimum (as in the GNC paper), not from a raw initial guess,
+            # whose huge residuals (M3500's odometry chain) make it reject loops that fit at the optimum.
+            values = gtsam.LevenbergMarquardtOptimizer(graph, values, lm).optimize()
             gnc = gtsam.GncLMOptimizer(graph, values, params)
-            gnc.setInlierCostThresholds(self.gnc_inlier_threshold)
+            # A loop is an inlier while its chi² is below the chi² quantile of its own dimension (3 or 6):
+            # one fixed cost bound for all (3.0, chi² 6) rejected 42 % of exact 6-dof loops.
+            gnc.setInlierCostThresholdsAtProbability(self.gnc_inlier_probability)
             result = gnc.optimize()
             w = gnc.getWeights()
             weights = {i: float(w[pos]) for pos, i in enumerate(order) if self.specs[i].kind == FactorKind.LOOP}  # type: ignore[union-attr]
