@@ -25,6 +25,9 @@ Per frame (`Frontend.track`):
    explained by the local map, which falls as the view leaves the window's keyframes.
 6. A keyframe takes over the map points its inliers matched (coordinates unchanged) and creates new
    points from its depth for its other features (`local_map`), so points in view do not drift.
+7. With `local_ba` on, the keyframe's poses and points of the window are then adjusted together
+   (`window_ba`, ORB-SLAM's local bundle adjustment over the window, oldest keyframe fixed); the keyframe
+   and the frame report the adjusted pose, and tracking goes on against the adjusted points.
 
 With `distortion` given (real TUM data), keypoints are undistorted right after extraction (depth is read
 at the original pixel, where it is registered), and with `rolling_shutter_readout_s` > 0 (a property of
@@ -55,10 +58,11 @@ from simulator.slam.frontend_config import FrontendConfig
 from simulator.slam.keyframe import Keyframe
 from simulator.slam.keyframe_selection import KeyframeReason, KeyframeRule
 from simulator.slam.keypoint_depth import DepthImageKeypoints, FrameDepth, KeypointDepth, SensorImages
-from simulator.slam.local_map import LocalMap, WindowKeyframe
+from simulator.slam.local_map import LocalMap, Observations, WindowKeyframe
 from simulator.slam.matching import Matches, brute_force_match, guided_match
 from simulator.slam.measurements import DepthSampler, rolling_shutter_correct, undistort
 from simulator.slam.pose import pnp_ransac, refine_pose
+from simulator.slam.window_ba import adjust_window
 
 log = logging.getLogger(__name__)
 
@@ -75,6 +79,9 @@ class TrackingWork:
     pnp_points: int = 0
     refine_iterations: int = 0  # Gauss-Newton iterations over all refinement rounds
     map_points_created: int = 0
+    ba_observations: int = 0  # local bundle adjustment at a keyframe (slam/window_ba.py): factors
+    ba_points: int = 0
+    ba_iterations: int = 0  # Levenberg-Marquardt iterations
     depth_masked_detections: int = 0  # 1 if ORB ran inside the valid-depth mask (features.OrbExtractor)
     stereo_features_extracted: int = 0  # ORB features of the right image (stereo)
     stereo_pairs_compared: int = 0  # epipolar-candidate Hamming distances (stereo)
@@ -151,6 +158,7 @@ class Frontend:
         self._z = np.zeros(0)  # depth of this frame's keypoints [m], 0 = none
         self._last_kf_pose = pose.copy()
         self._next_seq = 0
+        self._next_point_id = 0  # ids of the window's map points (local bundle adjustment)
         self._segment = 0
         self._frame_index = 0
         self._ever_started = False
@@ -430,6 +438,7 @@ class Frontend:
         self, rgb: np.ndarray, measured: FrameDepth, timestamp_s: float, feats: Features, z: np.ndarray,
         est: _Estimate | None, work: TrackingWork,
     ) -> Keyframe:
+        cfg = self.config
         pose = self._pose.copy()
         new = z > 0
         if est is not None and len(est.inlier_map_idx):
@@ -443,18 +452,33 @@ class Frontend:
             kept_pts = np.zeros((0, 3), np.float32)
         pts_c = self.intrinsics.backproject(feats.uv[new].astype(np.float64), z[new])
         pts_w = (pts_c @ pose[:3, :3].T + pose[:3, 3]).astype(np.float32)
-        self.local_map.remove_points(kept_map)
         owned = np.concatenate([kept_feat, np.flatnonzero(new)])
-        self.local_map.add(
-            WindowKeyframe(
-                seq=self._next_seq,
-                pose_world_cam=pose.copy(),
-                points_w=np.concatenate([kept_pts, pts_w]),
-                descriptors=feats.descriptors[owned].copy(),
-                octave=feats.octave[owned].astype(np.int8),
-            )
+        entry = WindowKeyframe(
+            seq=self._next_seq,
+            pose_world_cam=pose.copy(),
+            points_w=np.concatenate([kept_pts, pts_w]),
+            descriptors=feats.descriptors[owned].copy(),
+            octave=feats.octave[owned].astype(np.int8),
         )
+        if cfg.local_ba:  # the points keep their ids through hand-overs; the keyframe records what it saw
+            new_ids = np.arange(self._next_point_id, self._next_point_id + len(pts_w), dtype=np.int64)
+            self._next_point_id += len(pts_w)
+            entry.point_id = np.concatenate([self.local_map.point_ids()[kept_map], new_ids])
+            entry.observations = Observations(
+                entry.point_id.copy(), feats.uv[owned].astype(np.float32), z[owned].astype(np.float32),
+                feats.octave[owned].astype(np.int8),
+            )
+        self.local_map.remove_points(kept_map)
+        self.local_map.add(entry)
         work.map_points_created = len(pts_w)
+        if cfg.local_ba:
+            ba = adjust_window(
+                self.local_map, self._K, cfg.local_ba_depth_baseline_m, self._extractor.scale_sigma,
+                cfg.local_ba_fixed_keyframes, cfg.local_ba_rounds, cfg.local_ba_iterations,
+            )
+            work.ba_observations, work.ba_points, work.ba_iterations = ba.observations, ba.points, ba.iterations
+            pose = entry.pose_world_cam.copy()  # adjusted with the window
+            self._pose = pose.copy()
         kf = Keyframe(
             agent_id=self.agent_id,
             seq=self._next_seq,

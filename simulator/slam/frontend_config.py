@@ -46,6 +46,15 @@ class FrontendConfig(BaseModel):
 
     # --- sliding-window local map and keyframe selection (eq. 1-3) ---
     window_keyframes: int = Field(5, ge=1, le=200)  # W: keyframes whose map points form the local map
+    # local bundle adjustment of the window's poses and points at each keyframe (slam/window_ba.py); off: on
+    # the real TUM frames here it doubled the per-frame RPE (README "Accuracy against references", issue 15)
+    local_ba: bool = False
+    # virtual baseline of its depth residual, stiffer than tracking's: at 0.08 m the points drift along their
+    # rays (rendered basic agent 0: APE 0.0086 -> 0.097 m)
+    local_ba_depth_baseline_m: float = Field(0.5, gt=0.0)
+    local_ba_fixed_keyframes: int = Field(1, ge=1, le=199)  # oldest window keyframes held fixed (the gauge)
+    local_ba_rounds: int = Field(2, ge=1, le=10)  # outlier re-classification rounds
+    local_ba_iterations: int = Field(10, ge=1, le=100)  # Levenberg-Marquardt iterations per round
     kf_translation_m: float = Field(0.10, gt=0.0)  # Δd_th: translation since the last keyframe [m]
     kf_rotation_deg: float = Field(10.0, gt=0.0)  # Δθ_th: rotation since the last keyframe [deg]
     tau_track: float = Field(0.25, ge=0.0, le=1.0)  # τ_track: inlier ratio below which a keyframe is made

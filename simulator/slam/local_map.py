@@ -7,7 +7,8 @@ its other features: a point that stays in view survives the keyframe that create
 drift, as ORB-SLAM's map points do, and no point is held twice. Images are not kept here (the upload queue holds the
 packets). When a (W+1)-th keyframe arrives the oldest one leaves with all its points. `nbytes` is the real
 byte count of these arrays: per keyframe m_win = m_pose + N_points · m_point with m_point = 12 B of float32
-coordinates + 32 B of descriptor (+ 1 B of pyramid level).
+coordinates + 32 B of descriptor (+ 1 B of pyramid level), plus, with the window's bundle adjustment
+(slam/window_ba.py), each point's id and the keyframe's observations (`Observations`).
 """
 
 from __future__ import annotations
@@ -19,16 +20,36 @@ import numpy as np
 
 
 @dataclass
+class Observations:
+    """What a keyframe saw when it was made: the point of each of its features that has one (kept or new), the
+    feature's undistorted (rolling-shutter-corrected) position, its depth (0: none) and pyramid level."""
+
+    point_id: np.ndarray  # (K,) int64
+    uv: np.ndarray  # (K, 2) float32 [px]
+    z_m: np.ndarray  # (K,) float32
+    level: np.ndarray  # (K,) int8
+
+    @property
+    def nbytes(self) -> int:
+        return int(self.point_id.nbytes + self.uv.nbytes + self.z_m.nbytes + self.level.nbytes)
+
+
+@dataclass
 class WindowKeyframe:
     seq: int
     pose_world_cam: np.ndarray  # (4, 4) float64
     points_w: np.ndarray  # (M, 3) float32, world frame
     descriptors: np.ndarray  # (M, 32) uint8
     octave: np.ndarray  # (M,) int8 pyramid level of the observation
+    point_id: np.ndarray | None = None  # (M,) int64 ids of the owned points (with the window's bundle adjustment)
+    observations: Observations | None = None
 
     @property
     def nbytes(self) -> int:
-        return int(self.pose_world_cam.nbytes + self.points_w.nbytes + self.descriptors.nbytes + self.octave.nbytes)
+        own = self.pose_world_cam.nbytes + self.points_w.nbytes + self.descriptors.nbytes + self.octave.nbytes
+        ids = self.point_id.nbytes if self.point_id is not None else 0
+        obs = self.observations.nbytes if self.observations is not None else 0
+        return int(own + ids + obs)
 
 
 class LocalMap:
@@ -73,6 +94,25 @@ class LocalMap:
             keep = np.ones(len(k.points_w), bool)
             keep[mine] = False
             k.points_w, k.descriptors, k.octave = k.points_w[keep], k.descriptors[keep], k.octave[keep]
+            if k.point_id is not None:
+                k.point_id = k.point_id[keep]
+        self._stacked = None
+
+    def point_ids(self) -> np.ndarray:
+        """(M,) ids of the points of `arrays()`, in its order (every keyframe must carry `point_id`)."""
+        ids = [k.point_id for k in self._window]
+        if any(i is None for i in ids):
+            raise ValueError("a window keyframe has no point ids")
+        return np.concatenate([i for i in ids if i is not None]) if ids else np.zeros(0, np.int64)
+
+    def set_points(self, global_idx: np.ndarray, points_w: np.ndarray) -> None:
+        """Overwrite points (indices into `arrays()`) in the keyframes that own them."""
+        _, _, slot = self.arrays()
+        starts = np.concatenate([[0], np.cumsum([len(k.points_w) for k in self._window])])
+        for i, k in enumerate(self._window):
+            mine = slot[global_idx] == i
+            if mine.any():
+                k.points_w[global_idx[mine] - starts[i]] = points_w[mine]
         self._stacked = None
 
     def clear(self) -> None:
