@@ -79,12 +79,12 @@ def estimate(scenario: Scenario) -> RunEstimate:
     agents = scenario.agents
     horizon_s = scenario.duration_s + scenario.drain_s
     if scenario.source is SourceKind.WORLD and scenario.world is not None:
-        frames_per_agent = math.ceil(scenario.duration_s * scenario.world.camera.rate_hz)
-        frames = float(agents * frames_per_agent)
+        world = scenario.world
+        frames = float(sum(math.ceil(scenario.duration_s * world.camera_of(a).rate_hz) for a in range(agents)))
         keyframes = frames / 5  # about one keyframe every 5 frames (basic scene at 10 Hz: 1.9 Hz)
         memory = SLAM_BASE_BYTES + keyframes * BYTES_PER_SLAM_KEYFRAME
         return RunEstimate(keyframes, keyframes * EVENTS_PER_KEYFRAME, memory, frames)
-    if scenario.source is SourceKind.TUM:  # bounded by the sequences' own length
+    if scenario.source in (SourceKind.TUM, SourceKind.EUROC):  # bounded by the sequences' own length
         return RunEstimate(0.0, 0.0, BASE_BYTES)
     cell = scenario.link.agents_per_cell
     uplinks = agents if cell is None else math.ceil(agents / cell)

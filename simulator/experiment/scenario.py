@@ -20,6 +20,7 @@ from simulator.slam.frontend_config import FrontendConfig
 from simulator.system.config import (
     CloudConfig,
     EdgeConfig,
+    EurocSourceConfig,
     LinkConfig,
     MemoryConfig,
     Mode,
@@ -69,6 +70,7 @@ class Scenario(StrictModel):
     edge: EdgeConfig = Field(default_factory=EdgeConfig)
     world: WorldConfig | None = None  # source: world (rendered frames)
     tum: TumSourceConfig | None = None  # source: tum (real sequences)
+    euroc: EurocSourceConfig | None = None  # source: euroc (real stereo sequences)
     frontend: FrontendConfig = Field(default_factory=FrontendConfig)  # the edge's visual odometry
     backend: BackendConfig = Field(default_factory=BackendConfig)  # the cloud's loop closure, graph, maps
 
@@ -83,15 +85,17 @@ class Scenario(StrictModel):
             self.__dict__["agents"] = len(self.world.robots)  # one agent per robot
         if self.source is SourceKind.WORLD and self.world is None:
             raise ValueError("source: world needs a world section")
-        if self.source is SourceKind.TUM:
-            if self.tum is None:
-                raise ValueError("source: tum needs a tum section with sequences")
+        recorded = {SourceKind.TUM: self.tum, SourceKind.EUROC: self.euroc}
+        if self.source in recorded:
+            section = recorded[self.source]
+            if section is None:
+                raise ValueError(f"source: {self.source} needs a {self.source} section with sequences")
             if "agents" not in self.model_fields_set:
-                self.__dict__["agents"] = len(self.tum.sequences)
-            if self.agents != len(self.tum.sequences):
-                raise ValueError(f"agents ({self.agents}) must equal the number of tum.sequences")
+                self.__dict__["agents"] = len(section.sequences)
+            if self.agents != len(section.sequences):
+                raise ValueError(f"agents ({self.agents}) must equal the number of {self.source}.sequences")
         if self.mode is Mode.LOCAL and self.source is SourceKind.SYNTHETIC:
-            raise ValueError("mode: local runs the real backend: it needs source world or tum")
+            raise ValueError("mode: local runs the real backend: it needs source world, tum or euroc")
         if self.world is not None and self.agents != len(self.world.robots):
             raise ValueError(f"agents ({self.agents}) must equal the number of world.robots ({len(self.world.robots)})")
         if self.backend.anchoring is Anchoring.KNOWN_INITIAL_POSES and self.source is not SourceKind.WORLD:
@@ -152,14 +156,15 @@ def _resolve_relative_paths(raw: dict[str, Any], base_dir: Path) -> None:
 
 
 def _resolve_data_paths(raw: dict[str, Any], base_dir: Path) -> None:
-    """TUM sequence, calibration and vocabulary paths: as trace paths (resolve_input_path)."""
+    """TUM and EuRoC sequence, calibration and vocabulary paths: as trace paths (resolve_input_path)."""
 
     def resolve(value: Any) -> Any:
         return str(resolve_input_path(value, base_dir)) if isinstance(value, str) else value
 
-    tum = raw.get("tum")
-    if isinstance(tum, dict) and isinstance(tum.get("sequences"), list):
-        tum["sequences"] = [resolve(v) for v in tum["sequences"]]
+    for kind in ("tum", "euroc"):
+        section = raw.get(kind)
+        if isinstance(section, dict) and isinstance(section.get("sequences"), list):
+            section["sequences"] = [resolve(v) for v in section["sequences"]]
     if "calibration" in raw:
         raw["calibration"] = resolve(raw["calibration"])
     vocabulary = raw.get("backend", {}).get("vocabulary") if isinstance(raw.get("backend"), dict) else None

@@ -39,6 +39,7 @@ class SourceKind(StrEnum):
     SYNTHETIC = "synthetic"  # link-only: keyframes of a given rate and size feed the protocol
     WORLD = "world"  # frames rendered from the scenario's world, through the real frontend
     TUM = "tum"  # real TUM RGB-D sequences, one per agent
+    EUROC = "euroc"  # real EuRoC MAV stereo sequences (ASL layout), one per agent
 
 
 class Arrival(StrEnum):
@@ -106,6 +107,12 @@ class TumSourceConfig(StrictModel):
     sequences: list[Path] = Field(min_length=1)
 
 
+class EurocSourceConfig(StrictModel):
+    """Real EuRoC MAV stereo sequences, one per agent (directories in the ASL layout: `mav0/cam0`, `cam1`)."""
+
+    sequences: list[Path] = Field(min_length=1)
+
+
 class OutputConfig(StrictModel):
     # link state sampling (Q_t is recorded at every change)
     timeseries_interval_s: Annotated[float, in_range(1e-3, MAX_DURATION_S, unit="s")] = 1.0
@@ -136,3 +143,4 @@ class SystemSpec(Protocol):
     backend: BackendConfig
     world: WorldConfig | None
     tum: TumSourceConfig | None
+    euroc: EurocSourceConfig | None

@@ -26,7 +26,7 @@ from simulator.slam.map_metrics import Raster, observable, score_map
 from simulator.system.spawn_frames import odom_poses_in_world
 from simulator.world.map_truth import TruthRaster, truth_raster
 from simulator.world.scene_spec import load_scene
-from simulator.world.tum import TumSequence, read_tum_trajectory
+from simulator.world.sequences import open_sequence, sequence_groundtruth
 
 if TYPE_CHECKING:
     from simulator.system.slam_run import SlamRun
@@ -68,17 +68,17 @@ def evaluate_maps(
     res = cfg.resolution_m
     truth = truth_raster(load_scene(s.world.scene, base_dir), res, cfg.z_min_m, cfg.z_max_m)
     truth_r = Raster(truth.occupied, truth.origin_cell)
-    intr = s.world.camera.intrinsics()
-    half_fov = math.atan((intr.width / 2.0) / intr.fx)
     frames = odom_poses_in_world(s.world)
     seen: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     for agent_run, directory in zip(run.agents, dirs, strict=True):
         a = agent_run.agent
-        gt_path = TumSequence(directory).groundtruth_path
+        gt = sequence_groundtruth(open_sequence(directory))  # RGB-D or stereo recording of this robot
         n = agent_run.frames_done
-        if gt_path is None or n == 0:
+        if gt is None or n == 0:
             continue
-        stamps, poses = read_tum_trajectory(gt_path)
+        stamps, poses = gt.timestamps_s, gt.camera_poses()
+        intr = s.world.camera_of(a).intrinsics()
+        half_fov = math.atan((intr.width / 2.0) / intr.fx)
         last_s = float(run.replays[a].timestamps_s[n - 1])
         poses = poses[stamps <= last_s + 1e-6][::OBSERVABLE_FRAME_STRIDE]
         heading = np.array([heading_rad(p) for p in poses])

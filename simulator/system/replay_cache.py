@@ -25,9 +25,9 @@ from simulator.paths import cache_dir
 from simulator.slam.frontend import TrackingWork
 from simulator.slam.frontend_config import FrontendConfig
 from simulator.slam.packet import encode_keyframe, raw_size
-from simulator.system.sequence_vo import frontend_for_sequence
+from simulator.system.sequence_vo import frontend_for_sequence, track_frame
 from simulator.world.cache import cache_key, discard, file_sha256, verify_entry, write_manifest
-from simulator.world.tum import TumSequence
+from simulator.world.sequences import open_sequence, sequence_lists
 
 log = logging.getLogger(__name__)
 
@@ -48,10 +48,11 @@ FRONTEND_SOURCES = (
     "keyframe_selection.py",
     "packet.py",
     "keyframe.py",
-    "camera.py",
+    "../camera.py",
     "measurements.py",
-    "vo.py",
+    "../system/sequence_vo.py",  # the frontend a sequence gets
     "../world/tum.py",  # the camera defaults of real sequences
+    "../world/euroc.py",  # stereo calibration and rectification
 )
 
 
@@ -110,11 +111,8 @@ def sequence_identity(sequence_dir: Path) -> dict[str, object]:
             return {"frames_key": json.loads(manifest.read_text())["key"]}
         except (ValueError, KeyError):
             pass
-    return {
-        "path": str(sequence_dir.resolve()),
-        "rgb": file_sha256(sequence_dir / "rgb.txt"),
-        "depth": file_sha256(sequence_dir / "depth.txt"),
-    }
+    lists = {role: file_sha256(path) for role, path in sequence_lists(sequence_dir).items()}
+    return {"path": str(sequence_dir.resolve()), **lists}
 
 
 def replay_key(sequence_dir: Path, config: FrontendConfig, agent_id: int) -> str:
@@ -130,7 +128,7 @@ def replay_key(sequence_dir: Path, config: FrontendConfig, agent_id: int) -> str
 
 
 def _build(sequence_dir: Path, config: FrontendConfig, agent_id: int, into: Path, max_frames: int | None) -> None:
-    seq = TumSequence(sequence_dir)
+    seq = open_sequence(sequence_dir)
     frontend = frontend_for_sequence(seq, config, agent_id)  # the sequence's camera, distortion and mount
     n = len(seq) if max_frames is None else min(len(seq), max_frames)
     arrays: dict[str, np.ndarray] = {
@@ -148,7 +146,7 @@ def _build(sequence_dir: Path, config: FrontendConfig, agent_id: int, into: Path
         for i in range(n):
             frame = seq[i]
             t0 = time.perf_counter()
-            res = frontend.track(frame.rgb, frame.depth_m, frame.timestamp_s)
+            res = track_frame(frontend, frame)
             arrays["track_s"][i] = time.perf_counter() - t0
             arrays["timestamps_s"][i] = frame.timestamp_s
             arrays["poses"][i] = res.pose_world_cam

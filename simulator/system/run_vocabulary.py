@@ -93,14 +93,13 @@ def run_vocabulary(spec: SystemSpec, dirs: list[Path]) -> Vocabulary:
 
 
 def _train(spec: SystemSpec, dirs: list[Path]) -> tuple[Vocabulary, Path, bool]:
-    import cv2
-
-    from simulator.world.tum import TumSequence
+    from simulator.slam.features import to_gray
+    from simulator.world.sequences import open_sequence
 
     source = spec.backend.vocabulary
     images = []
     for directory in dirs:
-        seq = TumSequence(directory)
+        seq = open_sequence(directory)  # the (left) images of either layout
         for i in range(0, len(seq), VOCABULARY_FRAME_STRIDE):
-            images.append(cv2.cvtColor(seq[i].rgb, cv2.COLOR_RGB2GRAY))
+            images.append(to_gray(seq[i].rgb))
     return train_from_images(images, source.branching, source.depth, seed=spec.seed, n_features=ORB_FEATURES)

@@ -7,12 +7,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from simulator.slam.map_io import map_from_probability, write_map
-from simulator.slam.trajectory_eval import ape_rmse, collaborative_ape, combined_rmse, read_groundtruth, rpe_rmse
+from simulator.slam.trajectory_eval import ape_rmse, collaborative_ape, combined_rmse, rpe_rmse, trajectory
 from simulator.system.map_evaluation import evaluate_maps
-from simulator.world.tum import TumSequence, write_tum_trajectory
+from simulator.world.sequences import open_sequence, sequence_groundtruth
+from simulator.world.tum import write_tum_trajectory
 
 if TYPE_CHECKING:
     from simulator.system.slam_run import SlamRun
+    from simulator.world.groundtruth import GroundTruth
 
 log = logging.getLogger(__name__)
 
@@ -35,6 +37,17 @@ def edge_frame_counts(tracked: np.ndarray, frames_done: int) -> dict[str, int]:
     return {"frames_processed_by_edge": frames_done, "frames_tracked_by_edge": frames_done - lost, "frames_lost": lost}
 
 
+def write_groundtruth(traj_dir: Path, agent: int, gt: "GroundTruth") -> None:
+    """The ground truth beside the estimates: a TUM file is copied as published; a body's ground truth
+    (EuRoC) is written in TUM format, with the camera's trajectory (body x mount) beside it, which is what
+    the edge and cloud trajectories estimate."""
+    if gt.source.suffix != ".csv":
+        (traj_dir / f"agent{agent}_groundtruth.tum").write_text(gt.source.read_text())
+        return
+    write_tum_trajectory(traj_dir / f"agent{agent}_groundtruth.tum", gt.timestamps_s, gt.poses)
+    write_tum_trajectory(traj_dir / f"agent{agent}_groundtruth_camera.tum", gt.timestamps_s, gt.camera_poses())
+
+
 def write_outputs(
     run: "SlamRun", dirs: list[Path], work_dir: Path | None, end_s: float, base_dir: Path | None = None
 ) -> tuple[dict[int, dict[str, Any]], dict[str, Any]]:
@@ -54,7 +67,7 @@ def write_outputs(
         seqs = sorted(cloud)
         cloud_t = np.array([cloud[s][0] for s in seqs])
         cloud_poses = np.array([cloud[s][1] for s in seqs]).reshape(-1, 4, 4)
-        gt_path = TumSequence(directory).groundtruth_path
+        gt = sequence_groundtruth(open_sequence(directory))  # in its own frame: camera (TUM) or body (EuRoC)
         metrics: dict[str, Any] = {
             "frames": int(replay.n_frames),
             **edge_frame_counts(replay.tracked, n),
@@ -70,21 +83,22 @@ def write_outputs(
             "ape_rmse_cloud_m": None,
             "rpe_rmse_cloud_m": None,
         }
-        if gt_path is not None:
-            gt = read_groundtruth(gt_path)
-            metrics["ape_rmse_edge_m"] = ape_rmse(gt, edge_t, edge_poses)
-            metrics["rpe_rmse_edge_m"] = rpe_rmse(gt, edge_t, edge_poses)
+        if gt is not None:
+            reference = trajectory(gt.timestamps_s, gt.poses)
+            edge_in_gt, cloud_in_gt = gt.estimate_in_frame(edge_poses), gt.estimate_in_frame(cloud_poses)
+            metrics["ape_rmse_edge_m"] = ape_rmse(reference, edge_t, edge_in_gt)
+            metrics["rpe_rmse_edge_m"] = rpe_rmse(reference, edge_t, edge_in_gt)
             if len(seqs) >= 3:
-                metrics["ape_rmse_cloud_m"] = ape_rmse(gt, cloud_t, cloud_poses)
-                metrics["rpe_rmse_cloud_m"] = rpe_rmse(gt, cloud_t, cloud_poses)
+                metrics["ape_rmse_cloud_m"] = ape_rmse(reference, cloud_t, cloud_in_gt)
+                metrics["rpe_rmse_cloud_m"] = rpe_rmse(reference, cloud_t, cloud_in_gt)
                 if not run.local and metrics["anchored_in_global_frame"]:
-                    collab.append((a, gt, cloud_t, cloud_poses))
+                    collab.append((a, reference, cloud_t, cloud_in_gt))
         agents[a] = metrics
         if traj_dir is not None:
             write_tum_trajectory(traj_dir / f"agent{a}_edge.tum", edge_t, edge_poses)
             write_tum_trajectory(traj_dir / f"agent{a}_cloud.tum", cloud_t, cloud_poses)
-            if gt_path is not None:
-                (traj_dir / f"agent{a}_groundtruth.tum").write_text(gt_path.read_text())
+            if gt is not None:
+                write_groundtruth(traj_dir, a, gt)
     hosts = list(dict.fromkeys(run.hosts.values()))
     extra: dict[str, Any] = {
         "mode": run.scenario.mode.value,

@@ -37,8 +37,10 @@ MONITOR_INTERVAL_S = 0.5  # how often the end-of-run monitor looks at queues and
 def sequence_dirs(scenario: SystemSpec, base_dir: Path | None) -> list[Path]:
     if scenario.tum is not None and scenario.source is SourceKind.TUM:
         return [Path(p) for p in scenario.tum.sequences]
+    if scenario.euroc is not None and scenario.source is SourceKind.EUROC:
+        return [Path(p) for p in scenario.euroc.sequences]
     if scenario.world is None:
-        raise ConfigError(f"{scenario.name}: source {scenario.source} needs a world or tum section")
+        raise ConfigError(f"{scenario.name}: source {scenario.source} needs a world, tum or euroc section")
     from simulator.world.recording import record_world
 
     recorded = record_world(scenario.world, scenario.duration_s, scenario.seed, scene_dir=base_dir)

@@ -7,11 +7,20 @@ level. Every model rejects unknown keys, and every number carries its unit in it
 from __future__ import annotations
 
 import math
-from typing import Annotated
+from enum import StrEnum
+from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from simulator.camera import TUM_DEPTH_FACTOR, CameraIntrinsics
+from simulator.camera import (
+    EUROC_BASELINE_M,
+    EUROC_CAM0,
+    EUROC_RATE_HZ,
+    TUM_DEPTH_FACTOR,
+    CameraIntrinsics,
+    CameraType,
+    StereoCamera,
+)
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 Point2 = tuple[float, float]
@@ -29,9 +38,37 @@ class MountConfig(_Strict):
     pitch_deg: float = Field(0.0, ge=-60.0, le=60.0)  # [deg] positive looks down
 
 
-class CameraConfig(_Strict):
-    """Pinhole RGB-D camera. Give either `hfov_deg` or all of fx, fy (cx, cy default to the centre)."""
+class CameraPreset(StrEnum):
+    """Named cameras: `euroc` is EuRoC MAV's stereo VI-sensor (752x480 grey, 20 Hz, cam0's intrinsics
+    without distortion, 0.110 m baseline)."""
 
+    EUROC = "euroc"
+
+
+_PRESETS: dict[CameraPreset, dict[str, Any]] = {
+    CameraPreset.EUROC: {
+        "type": CameraType.STEREO.value, "width": EUROC_CAM0.width, "height": EUROC_CAM0.height,
+        "fx": EUROC_CAM0.fx, "fy": EUROC_CAM0.fy, "cx": EUROC_CAM0.cx, "cy": EUROC_CAM0.cy,
+        "rate_hz": EUROC_RATE_HZ, "baseline_m": EUROC_BASELINE_M, "grey": True,
+    },
+}
+_STEREO_ONLY = ("baseline_m", "grey")  # fields that mean nothing to an RGB-D camera
+_STEREO_FIELDS = ("type", *_STEREO_ONLY, "preset")  # absent from an RGB-D camera's cache identity
+
+
+class CameraConfig(_Strict):
+    """Pinhole camera: RGB-D (colour + registered depth) or a rectified stereo pair (`type: stereo`, the right
+    camera `baseline_m` along the left one's x axis; colour or `grey` images). Give either `hfov_deg` or all
+    of fx, fy (cx, cy default to the centre); `preset: euroc` fills in EuRoC's stereo camera (any key given
+    beside it wins)."""
+
+    type: CameraType = CameraType.RGBD
+    baseline_m: float | None = Field(None, gt=0.0, le=10.0)  # [m] stereo: left to right optical centre
+    grey: bool = False  # stereo: 8-bit grey images (as EuRoC's) instead of colour
+    # colour samples per pixel along each axis (renderer.RgbdRenderer); default 1 for RGB-D (as always),
+    # 2 for stereo, whose sub-pixel disparities need the edges' partial coverage of pixels
+    supersampling: int | None = Field(None, ge=1, le=4)
+    preset: CameraPreset | None = None
     width: int = Field(640, ge=16, le=4096)  # [px]
     height: int = Field(480, ge=16, le=4096)  # [px]
     hfov_deg: float | None = Field(None, gt=1.0, lt=179.0)  # [deg] horizontal field of view
@@ -44,8 +81,33 @@ class CameraConfig(_Strict):
     far_m: float = Field(100.0, gt=0)  # [m] keep beyond the scene's diagonal
     mount: MountConfig = MountConfig()
 
+    @model_validator(mode="before")
+    @classmethod
+    def _preset(cls, data: Any) -> Any:
+        if not isinstance(data, dict) or data.get("preset") is None:
+            return data
+        try:
+            preset = _PRESETS[CameraPreset(data["preset"])]
+        except ValueError:
+            return data  # the field's own validation names the bad value
+        filled = dict(data)
+        stereo = filled.get("type", preset["type"]) == CameraType.STEREO.value
+        for key, value in preset.items():
+            if key in _STEREO_ONLY and not stereo:
+                continue
+            if key in ("fx", "fy") and "hfov_deg" in filled:
+                continue
+            filled.setdefault(key, value)
+        return filled
+
     @model_validator(mode="after")
     def _check(self) -> CameraConfig:
+        if self.type is CameraType.STEREO and self.baseline_m is None:
+            raise ValueError("a stereo camera needs baseline_m (or preset: euroc)")
+        if self.type is CameraType.RGBD:
+            given = [k for k in _STEREO_ONLY if getattr(self, k) not in (None, False)]  # defaults round-trip
+            if given:
+                raise ValueError(f"{', '.join(given)} applies to type: stereo only")
         if self.hfov_deg is not None and (self.fx is not None or self.fy is not None):
             raise ValueError("give either hfov_deg or fx/fy, not both")
         if (self.fx is None) != (self.fy is None):
@@ -65,6 +127,27 @@ class CameraConfig(_Strict):
         cx = self.cx if self.cx is not None else (self.width - 1) / 2.0
         cy = self.cy if self.cy is not None else (self.height - 1) / 2.0
         return CameraIntrinsics(fx, fy, cx, cy, self.width, self.height, TUM_DEPTH_FACTOR)
+
+    def samples_per_pixel(self) -> int:
+        if self.supersampling is not None:
+            return self.supersampling
+        return 2 if self.type is CameraType.STEREO else 1
+
+    def stereo(self) -> StereoCamera:
+        """The rectified pair of a stereo camera."""
+        if self.type is not CameraType.STEREO or self.baseline_m is None:
+            raise ValueError("not a stereo camera")
+        return StereoCamera(self.intrinsics(), self.baseline_m)
+
+    def cache_identity(self) -> dict[str, Any]:
+        """What of the camera decides the rendered frames (a frame-cache key's part): an RGB-D camera's
+        is what it has always been (no stereo fields), so existing cache entries stay valid."""
+        exclude = set(_STEREO_FIELDS) if self.type is CameraType.RGBD else {"preset"}
+        exclude |= {"supersampling"}
+        identity = self.model_dump(mode="json", exclude=exclude)
+        if self.samples_per_pixel() != 1:
+            identity["supersampling"] = self.samples_per_pixel()
+        return identity
 
 
 class DepthNoiseConfig(_Strict):
@@ -98,6 +181,7 @@ class RobotConfig(_Strict):
     """
 
     name: str | None = None
+    camera: CameraConfig | None = None  # this robot's sensor (default: the world's camera)
     waypoints_m: list[Point2] = Field(min_length=2)  # [m] (x, y) in the world frame
     loop: bool = True
     start_yaw_deg: float | None = None  # [deg] default: facing the second waypoint
@@ -119,6 +203,20 @@ class WorldConfig(_Strict):
 
     scene: str  # a name under scenarios/worlds/ (e.g. "basic") or a path to a scene YAML
     robots: list[RobotConfig] = Field(min_length=1)
-    camera: CameraConfig = CameraConfig()
+    camera: CameraConfig = CameraConfig()  # every robot's, unless it names its own
     depth_noise: DepthNoiseConfig = DepthNoiseConfig()
     rgb_noise: RgbNoiseConfig = RgbNoiseConfig()
+
+    @model_validator(mode="after")
+    def _one_mount(self) -> WorldConfig:
+        # the cloud knows one robot geometry (system.spawn_frames.robot_geometry: the world camera's mount)
+        for i, robot in enumerate(self.robots):
+            if robot.camera is not None and robot.camera.mount != self.camera.mount:
+                raise ValueError(f"robots[{i}].camera.mount must equal camera.mount (every robot has the same "
+                                 "mount geometry)")
+        return self
+
+    def camera_of(self, agent_id: int) -> CameraConfig:
+        """The camera robot `agent_id` carries."""
+        own = self.robots[agent_id].camera
+        return own if own is not None else self.camera

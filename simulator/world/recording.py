@@ -1,4 +1,4 @@
-"""Record every agent's RGB-D stream once, into the content-addressed frame cache.
+"""Record every agent's RGB-D or stereo stream once, into the content-addressed frame cache.
 
 `record_world` resolves the scene, computes one cache key per agent (scene, robot path, camera,
 noise, seed, frame count, code versions), reuses entries whose manifest verifies, and renders the
@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from simulator.camera import CameraType
 from simulator.errors import CacheError, ConfigError
 from simulator.output_paths import check_parent
 from simulator.rng import component_rng
@@ -28,24 +29,24 @@ from simulator.world.clearance import ROBOT_RADIUS_M, path_clearance_m
 from simulator.world.config import CameraConfig, DepthNoiseConfig, RgbNoiseConfig, RobotConfig, WorldConfig
 from simulator.world.geometry import mount_transform, planar_pose
 from simulator.world.noise import noisy_depth, noisy_rgb, quantize_depth
-from simulator.world.render_pool import render_in_processes, worker_count
+from simulator.world.render_pool import PROGRESS_EVERY, render_in_processes, worker_count
 from simulator.world.renderer import RgbdRenderer, renderer_name
 from simulator.world.robot import simulate
 from simulator.world.scene_build import scene_elements
 from simulator.world.scene_spec import SceneSpec, load_scene
 from simulator.world.sequence_writer import frame_timestamp, prepare_sequence_dir, write_frame, write_index
+from simulator.world.stereo_recording import render_stereo_frames, write_stereo_sequence_index
 from simulator.world.textures import TEXTURE_VERSION
 
 log = logging.getLogger(__name__)
 
 FRAMES_VERSION = 2  # bump when rendering, kinematics, noise or file layout change what gets written
-PROGRESS_EVERY = 10  # frames between progress reports from a renderer process
 
 
 @dataclass(frozen=True)
 class RecordedSequence:
     agent_id: int
-    path: Path  # the cached TUM RGB-D layout folder
+    path: Path  # the cached folder: TUM RGB-D layout, or EuRoC ASL layout for a stereo camera
     cache_key: str
     n_frames: int
     reused: bool = False  # True if a verified cache entry was used as is
@@ -59,7 +60,7 @@ class AgentJob:
     key: str
     scene: SceneSpec
     robot: RobotConfig
-    camera: CameraConfig
+    camera: CameraConfig  # this robot's
     depth_noise: DepthNoiseConfig
     rgb_noise: RgbNoiseConfig
     seed: int
@@ -82,16 +83,17 @@ def camera_poses(robot: RobotConfig, camera: CameraConfig, n_frames: int) -> tup
 
 
 def make_jobs(world: WorldConfig, scene: SceneSpec, duration_s: float, seed: int) -> list[AgentJob]:
-    n_frames = frame_count(duration_s, world.camera.rate_hz)
     jobs = []
     for agent_id, robot in enumerate(world.robots):
+        camera = world.camera_of(agent_id)
+        n_frames = frame_count(duration_s, camera.rate_hz)
         payload: dict[str, Any] = {
             "frames_version": FRAMES_VERSION,
             "texture_version": TEXTURE_VERSION,
             "renderer": renderer_name(),
             "scene": scene.model_dump(mode="json"),
-            "robot": robot.model_dump(mode="json"),
-            "camera": world.camera.model_dump(mode="json"),
+            "robot": robot.model_dump(mode="json", exclude={"camera"}),  # its camera is the next key
+            "camera": camera.cache_identity(),  # the camera type and baseline, when stereo
             "depth_noise": world.depth_noise.model_dump(mode="json"),
             "rgb_noise": world.rgb_noise.model_dump(mode="json"),
             "seed": int(seed),
@@ -104,7 +106,7 @@ def make_jobs(world: WorldConfig, scene: SceneSpec, duration_s: float, seed: int
                 cache.cache_key(payload),
                 scene,
                 robot,
-                world.camera,
+                camera,
                 world.depth_noise,
                 world.rgb_noise,
                 int(seed),
@@ -137,7 +139,10 @@ def render_chunk(chunk: FrameChunk, report: Callable[[int], None] | None = None)
     job = chunk.job
     intr = job.camera.intrinsics()
     _, poses = camera_poses(job.robot, job.camera, job.n_frames)
-    with RgbdRenderer(job.scene, intr, job.camera.near_m, job.camera.far_m) as renderer:
+    if job.camera.type is CameraType.STEREO:
+        render_stereo_frames(job, poses, chunk.start, chunk.stop, chunk.directory, report)
+        return chunk.n_frames
+    with RgbdRenderer(job.scene, intr, job.camera.near_m, job.camera.far_m, job.camera.samples_per_pixel()) as renderer:
         for k in range(chunk.start, chunk.stop):
             image = renderer.render(poses[k])
             depth_rng = component_rng(job.seed, "world", job.agent_id, "depth_noise", k)
@@ -154,6 +159,9 @@ def render_chunk(chunk: FrameChunk, report: Callable[[int], None] | None = None)
 def write_sequence_index(job: AgentJob, directory: Path) -> None:
     """The index files and camera of a fully rendered agent (frames are already in `directory`)."""
     base_T_cam, poses = camera_poses(job.robot, job.camera, job.n_frames)
+    if job.camera.type is CameraType.STEREO:
+        write_stereo_sequence_index(job, base_T_cam, poses, directory)
+        return
     stamps = [frame_timestamp(k, job.camera.rate_hz) for k in range(job.n_frames)]
     title = f"{job.scene.name} agent {job.agent_id}"
     write_index(directory, stamps, poses, job.camera.intrinsics(), base_T_cam, title)
@@ -177,7 +185,8 @@ def render_jobs(jobs: list[AgentJob], progress: bool, processes: int | None) -> 
     try:
         chunks = []
         for job in jobs:
-            prepare_sequence_dir(staged[job.key])
+            if job.camera.type is CameraType.RGBD:
+                prepare_sequence_dir(staged[job.key])
             chunks += [FrameChunk(job, a, b, staged[job.key]) for a, b in _split(job.n_frames, per_job)]
         render_in_processes(chunks, render_chunk, progress, n_proc)
         for job in jobs:

@@ -32,6 +32,9 @@ RenderFn = Callable[[Any, Callable[[int], None] | None], int]  # (job, report(fr
 _progress_queue: Any = None
 
 
+PROGRESS_EVERY = 10  # frames between progress reports from a renderer process
+
+
 def _init_worker(progress_queue: Any) -> None:
     global _progress_queue
     _progress_queue = progress_queue

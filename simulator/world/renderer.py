@@ -48,18 +48,40 @@ class RgbdImage:
     depth_m: np.ndarray  # (H, W) float64 z along the optical axis, inf where nothing was hit
 
 
-class RgbdRenderer:
-    """Owns a pybullet DIRECT client with the scene loaded; `render(world_T_cam)` -> `RgbdImage`."""
+def supersampled(intrinsics: CameraIntrinsics, factor: int) -> CameraIntrinsics:
+    """The camera whose `factor` x `factor` pixel blocks average to `intrinsics`' pixels: pixel u of the coarse
+    image covers fine pixels factor u .. factor u + factor - 1, centred at factor u + (factor - 1) / 2."""
+    k = factor
+    return CameraIntrinsics(intrinsics.fx * k, intrinsics.fy * k, intrinsics.cx * k + (k - 1) / 2,
+                            intrinsics.cy * k + (k - 1) / 2, intrinsics.width * k, intrinsics.height * k,
+                            intrinsics.depth_factor)
 
-    def __init__(self, spec: SceneSpec, intrinsics: CameraIntrinsics, near_m: float, far_m: float) -> None:
+
+class RgbdRenderer:
+    """Owns a pybullet DIRECT client with the scene loaded; `render(world_T_cam)` -> `RgbdImage`.
+
+    TinyRenderer samples one point per pixel (no anti-aliasing): an edge's position is known to a whole
+    pixel. With `supersampling` k > 1 the colour image is rendered at k x k samples per pixel and averaged
+    (a sensor's pixel integrates the light over its area), which a stereo camera needs for sub-pixel
+    disparities; the depth image is then the sample nearest each pixel's centre (k odd) or one of the four
+    nearest (k even), never an average across an edge.
+    """
+
+    def __init__(
+        self, spec: SceneSpec, intrinsics: CameraIntrinsics, near_m: float, far_m: float, supersampling: int = 1
+    ) -> None:
+        if supersampling < 1:
+            raise ValueError(f"supersampling must be >= 1, got {supersampling}")
         self.intrinsics = intrinsics
+        self.supersampling = supersampling
         self.near_m, self.far_m = near_m, far_m
         self.client = pb.connect(pb.DIRECT)
         self.scene: BuiltScene = build_scene(self.client, spec)
-        self._projection = gl_projection_matrix(intrinsics, near_m, far_m)
+        self._sampled = supersampled(intrinsics, supersampling)
+        self._projection = gl_projection_matrix(self._sampled, near_m, far_m)
 
     def render(self, world_T_cam: np.ndarray) -> RgbdImage:
-        W, H = self.intrinsics.width, self.intrinsics.height
+        W, H = self._sampled.width, self._sampled.height
         _, _, rgba, depth, _ = pb.getCameraImage(
             W,
             H,
@@ -72,6 +94,10 @@ class RgbdRenderer:
         )
         rgb = cv2.cvtColor(np.asarray(rgba, dtype=np.uint8).reshape(H, W, 4), cv2.COLOR_RGBA2RGB)
         depth_buf = np.asarray(depth, dtype=np.float32).reshape(H, W)
+        k = self.supersampling
+        if k > 1:
+            rgb = cv2.resize(rgb, (self.intrinsics.width, self.intrinsics.height), interpolation=cv2.INTER_AREA)
+            depth_buf = np.ascontiguousarray(depth_buf[k // 2 :: k, k // 2 :: k])
         return RgbdImage(rgb, linearize_depth(depth_buf, self.near_m, self.far_m))
 
     def close(self) -> None:
