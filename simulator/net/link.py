@@ -301,10 +301,7 @@ class Link:
             self._joined_s = joined
             rate = self._constant_rate  # set for a plain bandwidth limit: the curve inlined
             served_now = joined * rate if rate else curve.bytes_by(joined)
-            if joined == now:
-                sender_now_bytes = served_now
-            else:
-                sender_now_bytes = now * rate if rate else curve.bytes_by(now)
+            sender_now_bytes = (now * rate if rate else curve.bytes_by(now)) if joined != now else served_now
             start = self._served_to
             if start <= served_now:  # idle: every message admitted before has been served
                 if self._queued_packets:
