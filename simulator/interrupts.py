@@ -30,9 +30,14 @@ class Interrupted(KeyboardInterrupt):
     """The user stopped the program (SIGINT or SIGTERM); `report` says what was kept."""
 
     def __init__(self, report: str = "", signum: int = signal.SIGINT) -> None:
-        super().__init__(report)
+        # both in args: SimPy re-raises a process's exception as type(exc)(*exc.args), which must keep
+        # the signal (a SIGTERM inside a process step exited 130 instead of 143)
+        super().__init__(report, signum)
         self.report = report
         self.signum = signum
+
+    def __str__(self) -> str:
+        return self.report
 
     @property
     def exit_code(self) -> int:

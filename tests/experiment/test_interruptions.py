@@ -65,7 +65,11 @@ def test_kill_9_at_random_points_resumes_exactly(tmp_path):
         out = tmp_path / f"t{trial}"
         child = fork.Process(target=_sweep_in_child, args=(str(path), str(out)))
         child.start()
-        time.sleep(rng.uniform(0.0, span_s))
+        if trial % 2:  # every other kill after a point is done, however slow the machine is today
+            _wait_for(lambda out=out: any(not p.parent.name.startswith(".") for p in (out / "runs").glob("*/run.json")), 120)
+            time.sleep(rng.uniform(0.0, span_s / 2))
+        else:
+            time.sleep(rng.uniform(0.0, span_s))
         os.kill(child.pid, signal.SIGKILL)
         child.join()
         result = run_sweep(sweep, out_dir=out)
@@ -73,7 +77,7 @@ def test_kill_9_at_random_points_resumes_exactly(tmp_path):
         assert point_metrics(out) == expected, f"trial {trial}"
         pd.testing.assert_frame_equal(result.summary.drop(columns=VOLATILE), reference.summary.drop(columns=VOLATILE))
         assert leftovers(out) == [], f"trial {trial}"
-    assert resumed_with_work >= 5  # the kills did land after some points were done
+    assert resumed_with_work >= 10  # the kills did land after some points were done
 
 
 def _descendants(pid: int) -> set[int]:
@@ -265,3 +269,21 @@ def test_a_lock_path_that_is_a_folder_is_one_line(tmp_path):
     (tmp_path / "out" / "sweep.lock").mkdir()
     with pytest.raises(SlamsimError, match=r"out/sweep.lock is a folder; a sweep needs that name for its lock file"):
         run_sweep(load_sweep(path), out_dir=tmp_path / "out")
+
+
+def test_a_signal_inside_a_simpy_process_keeps_which_signal_it_was():
+    """SimPy re-raises a process's exception as type(exc)(*exc.args): a SIGTERM that lands inside a
+    process step must still exit 143, not Ctrl-C's 130 (seen under load in the test above)."""
+    import simpy
+
+    from simulator.interrupts import Interrupted
+
+    def stopped(env):
+        yield env.timeout(1)
+        raise Interrupted("run x stopped", signal.SIGTERM)
+
+    env = simpy.Environment()
+    env.process(stopped(env))
+    with pytest.raises(Interrupted, match=r"^run x stopped$") as caught:
+        env.run()
+    assert caught.value.exit_code == 143 and caught.value.report == "run x stopped"
