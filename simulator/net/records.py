@@ -107,4 +107,3 @@ class InboxStats:
     duplicates: int = 0  # good copies of a keyframe inserted before: re-ACKed, not re-inserted
     malformed: int = 0  # copies that failed the check (CRC, decode): never ACKed, the edge resends
     acks_sent: int = 0
-    inserted_after_drop: int = 0  # first good copies of a keyframe the edge had already dropped (a late copy)

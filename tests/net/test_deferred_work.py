@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 import simulator.net.deferred as deferred
 import simulator.net.uploader as uploader
+from simulator.net.config import TimeoutMode
 from simulator.net.link import Link
 from simulator.net.uploader import EdgeUploader
 from simulator.net.wakeup import Wakeup
@@ -79,7 +80,7 @@ def outcome(s, monkeypatch=None, defer=True):
 @settings(
     max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
 )
-@given(scenarios(), st.sampled_from(["fixed", "adaptive"]))
+@given(scenarios(), st.sampled_from(list(TimeoutMode)))  # members, not strings: model_copy does not validate
 def test_deferred_work_gives_the_same_outcome_as_one_event_each(monkeypatch, s, timeout_mode):
     s = s.model_copy(update={"protocol": s.protocol.model_copy(update={"ack_timeout_mode": timeout_mode})})
     assert outcome(s) == outcome(s, monkeypatch, defer=False)

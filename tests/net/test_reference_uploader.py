@@ -1,0 +1,129 @@
+"""The real uploader (deferred work, an instant cloud's reaction computed at send time, one timer
+heap) against a naive reference with a SimPy process per copy (reference_uploader.py), over random
+small link-only scenarios: every keyframe's fate and times, Q_t's trace, the edge's and the cloud's
+counters and the end of the run must be equal, float for float (both compute each time by the same
+arithmetic, e.g. a deadline is `sent + timeout`, so any difference is a difference of behaviour)."""
+
+import dataclasses
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from simulator.net.config import TimeoutMode
+from simulator.net.link import Fate
+from tests.net.helpers import scenario, simulate
+from tests.net.reference_uploader import CLOUD_COUNTERS, run_reference
+from tests.net.test_invariants import scenarios
+
+RECORD_FIELDS = (
+    "seq",
+    "size_bytes",
+    "created_s",
+    "attempt_times",
+    "attempt_fates",
+    "acked_s",
+    "dropped_s",
+    "drop_reason",
+    "inserted_s",
+)
+
+
+def real_outcome(s):
+    out = simulate(s)
+    return {
+        "end_s": out.end_s,
+        "agents": {
+            a: {
+                "records": [tuple(getattr(r, f) for f in RECORD_FIELDS) for r in agent.records],
+                "trace": [(t, q, queue_bytes) for t, q, queue_bytes, _ in agent.queue_trace],
+                "edge": dataclasses.asdict(agent.uploader),
+                "cloud": {k: getattr(agent.inbox, k) for k in CLOUD_COUNTERS},
+            }
+            for a, agent in out.agents.items()
+        },
+    }
+
+
+def reference_outcome(s):
+    out = run_reference(s)
+    return {
+        "end_s": out.end_s,
+        "agents": {
+            a: {
+                "records": [tuple(getattr(k, f) for f in RECORD_FIELDS) for k in agent.records],
+                "trace": agent.trace,
+                "edge": agent.edge,
+                "cloud": agent.cloud,
+            }
+            for a, agent in out.agents.items()
+        },
+    }
+
+
+def assert_same(s):
+    real, reference = real_outcome(s), reference_outcome(s)
+    for a, agent in real["agents"].items():
+        ref = reference["agents"][a]
+        for i, (mine, theirs) in enumerate(zip(agent["records"], ref["records"], strict=False)):
+            assert mine == theirs, f"agent {a}, keyframe {i}: real {mine} != reference {theirs}"
+        assert len(agent["records"]) == len(ref["records"])
+        assert agent["edge"] == ref["edge"]
+        assert agent["cloud"] == ref["cloud"]
+        assert agent["trace"] == ref["trace"]
+    assert real["end_s"] == reference["end_s"]
+    return real
+
+
+@st.composite
+def protocol_scenarios(draw):
+    s = draw(scenarios())
+    protocol = {
+        "ack_timeout_mode": draw(st.sampled_from(list(TimeoutMode))),  # members: model_copy does not validate
+        "backoff_factor": draw(st.sampled_from([1.0, 1.5, 2.0])),
+    }
+    return s.model_copy(
+        update={
+            "protocol": s.protocol.model_copy(update=protocol),
+            "cloud": s.cloud.model_copy(update={"ack_delay_ms": draw(st.sampled_from([0.0, 5.0]))}),
+        }
+    )
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(protocol_scenarios())
+def test_real_uploader_matches_the_naive_reference(s):
+    assert_same(s)
+
+
+@pytest.mark.parametrize("policy", ["block", "drop_oldest", "drop_newest"])
+def test_a_busy_lossy_fleet_matches_the_reference(policy):
+    """Beyond the random small cases: 3 agents on one lossy, jittery, rate-limited cell with an
+    outage, a full window and a full Q_t, so every path of the protocol is taken many times."""
+    s = scenario(
+        seed=11,
+        agents=3,
+        duration_s=30,
+        drain_s=15,
+        synthetic={"rate_hz": 3.0, "mean_size_mb": 0.4, "std_size_mb": 0.1, "size_distribution": "lognormal"},
+        link={
+            "uplink": {
+                "bandwidth_mbps": 40,
+                "delay_ms": 30,
+                "jitter_ms": 20,
+                "loss": {"model": "gilbert_elliott", "p": 0.1, "r": 0.4},
+                "outages": {"windows_s": [[8, 11]]},
+                "corrupt_rate": 0.05,
+            },
+            "downlink": {"delay_ms": 30, "jitter_ms": 40, "loss": {"model": "bernoulli", "rate": 0.15}},
+            "agents_per_cell": 3,
+        },
+        protocol={"window": 3, "ack_timeout_ms": 300, "budget_mb": 2.5, "policy": policy, "max_retries": 4},
+    )
+    real = assert_same(s)
+    records = [r for agent in real["agents"].values() for r in agent["records"]]
+    assert len(records) > 200
+    fates = {fate for r in records for fate in r[4]}
+    assert {Fate.DELIVERED, Fate.LOST, Fate.CORRUPTED} <= fates
+    reasons = {r[7] for r in records}
+    assert "retries_exhausted" in reasons
