@@ -93,13 +93,21 @@ class Scenario(StrictModel):
             if "agents" not in self.model_fields_set:
                 self.__dict__["agents"] = len(section.sequences)
             if self.agents != len(section.sequences):
-                raise ValueError(f"agents ({self.agents}) must equal the number of {self.source}.sequences")
+                raise ValueError(
+                    f"agents ({self.agents}) must equal the number of {self.source}.sequences "
+                    f"({len(section.sequences)})"
+                )
         if self.mode is Mode.LOCAL and self.source is SourceKind.SYNTHETIC:
-            raise ValueError("mode: local runs the real backend: it needs source world, tum or euroc")
+            raise ValueError(
+                f"mode: local runs the real backend: it needs source world, tum or euroc, got source: {self.source}"
+            )
         if self.world is not None and self.agents != len(self.world.robots):
             raise ValueError(f"agents ({self.agents}) must equal the number of world.robots ({len(self.world.robots)})")
         if self.backend.anchoring is Anchoring.KNOWN_INITIAL_POSES and self.source is not SourceKind.WORLD:
-            raise ValueError("backend.anchoring known_initial_poses needs source: world (the robots' start poses)")
+            raise ValueError(
+                "backend.anchoring known_initial_poses needs source: world (the robots' start poses), "
+                f"got source: {self.source}"
+            )
         cell = self.link.agents_per_cell
         if cell is not None and cell > self.agents:
             raise ValueError(f"link.agents_per_cell ({cell}) is larger than agents ({self.agents})")

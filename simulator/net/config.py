@@ -66,7 +66,7 @@ class GilbertElliottLoss(StrictModel):
     @model_validator(mode="after")
     def _chain_moves(self) -> "GilbertElliottLoss":
         if self.p + self.r_effective == 0:
-            raise ValueError("p and r cannot both be 0 (the chain never moves)")
+            raise ValueError(f"p ({self.p}) and r ({self.r}) cannot both be 0 (the chain never moves)")
         return self
 
 
@@ -113,7 +113,7 @@ class QueueLimit(StrictModel):
     @model_validator(mode="after")
     def _one_unit(self) -> "QueueLimit":
         if self.packets is not None and self.bytes is not None:
-            raise ValueError("give either packets or bytes, not both")
+            raise ValueError(f"give either packets or bytes, not both (packets: {self.packets}, bytes: {self.bytes})")
         return self
 
     @property
@@ -142,7 +142,10 @@ class LinkConfig(StrictModel):
     @model_validator(mode="after")
     def _one_capacity(self) -> "LinkConfig":
         if self.bandwidth_mbps is not None and self.trace is not None:
-            raise ValueError("give either bandwidth_mbps or trace, not both")
+            raise ValueError(
+                f"give either bandwidth_mbps or trace, not both (bandwidth_mbps: {self.bandwidth_mbps}, "
+                f"trace: {self.trace.path})"
+            )
         return self
 
     @property
@@ -191,7 +194,7 @@ class TcpConfig(StrictModel):
     @model_validator(mode="after")
     def _rto_order(self) -> "TcpConfig":
         if self.max_rto_ms < self.min_rto_ms:
-            raise ValueError("max_rto_ms must be >= min_rto_ms")
+            raise ValueError(f"max_rto_ms ({self.max_rto_ms}) must be >= min_rto_ms ({self.min_rto_ms})")
         return self
 
 
@@ -243,5 +246,7 @@ class ProtocolConfig(StrictModel):
     @model_validator(mode="after")
     def _backoff(self) -> "ProtocolConfig":
         if self.max_timeout_ms < self.ack_timeout_ms:
-            raise ValueError("max_timeout_ms must be >= ack_timeout_ms")
+            raise ValueError(
+                f"max_timeout_ms ({self.max_timeout_ms}) must be >= ack_timeout_ms ({self.ack_timeout_ms})"
+            )
         return self

@@ -50,7 +50,7 @@ def write(tmp_path, text, name="bad.yaml"):
         ("agents: 2\nlink: {agents_per_cell: 5}\n", r"agents_per_cell \(5\) is larger than agents \(2\)"),
         ("backend: {anchoring: known_initial_poses}\n", r"known_initial_poses needs source: world"),
         ("backend: {anchoring: gps}\n", r"backend.anchoring must be one of"),
-        ("protocol: {ack_timeout_ms: 5000, max_timeout_ms: 1000}\n", r"max_timeout_ms must be >= ack_timeout_ms"),
+        ("protocol: {ack_timeout_ms: 5000, max_timeout_ms: 1000}\n", r"max_timeout_ms \(1000.0\) must be >= ack_timeout_ms \(5000.0\)"),
     ],
 )
 def test_bad_values_name_file_path_and_value(tmp_path, body, message):

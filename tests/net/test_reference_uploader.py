@@ -90,7 +90,7 @@ def protocol_scenarios(draw):
     )
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(protocol_scenarios())
 def test_real_uploader_matches_the_naive_reference(s):
     assert_same(s)
