@@ -14,51 +14,47 @@ from simulator.net.config import TimeoutMode
 from simulator.net.link import Fate
 from tests.net.helpers import scenario, simulate
 from tests.net.reference_uploader import CLOUD_COUNTERS, run_reference
+from tests.net.test_deferred_work import RECORD_FIELDS as RECORD_FIELDS_OF_DEFERRED
 from tests.net.test_invariants import scenarios
 
-RECORD_FIELDS = (
-    "seq",
-    "size_bytes",
-    "created_s",
-    "attempt_times",
-    "attempt_fates",
-    "acked_s",
-    "dropped_s",
-    "drop_reason",
-    "inserted_s",
-)
+RECORD_FIELDS = RECORD_FIELDS_OF_DEFERRED[1:]  # (the reference's agents hold their records: no agent field)
+
+
+def summary(end_s, agents):
+    """`agents`: agent -> (records, [(t_s, q, queue_bytes)], edge counters, cloud counters)."""
+    return {
+        "end_s": end_s,
+        "agents": {
+            a: {
+                "records": [tuple(getattr(r, f) for f in RECORD_FIELDS) for r in records],
+                "trace": trace,
+                "edge": edge,
+                "cloud": cloud,
+            }
+            for a, (records, trace, edge, cloud) in agents.items()
+        },
+    }
 
 
 def real_outcome(s):
     out = simulate(s)
-    return {
-        "end_s": out.end_s,
-        "agents": {
-            a: {
-                "records": [tuple(getattr(r, f) for f in RECORD_FIELDS) for r in agent.records],
-                "trace": [(t, q, queue_bytes) for t, q, queue_bytes, _ in agent.queue_trace],
-                "edge": dataclasses.asdict(agent.uploader),
-                "cloud": {k: getattr(agent.inbox, k) for k in CLOUD_COUNTERS},
-            }
+    return summary(
+        out.end_s,
+        {
+            a: (
+                agent.records,
+                [(t, q, queue_bytes) for t, q, queue_bytes, _ in agent.queue_trace],
+                dataclasses.asdict(agent.uploader),
+                {k: getattr(agent.inbox, k) for k in CLOUD_COUNTERS},
+            )
             for a, agent in out.agents.items()
         },
-    }
+    )
 
 
 def reference_outcome(s):
     out = run_reference(s)
-    return {
-        "end_s": out.end_s,
-        "agents": {
-            a: {
-                "records": [tuple(getattr(k, f) for f in RECORD_FIELDS) for k in agent.records],
-                "trace": agent.trace,
-                "edge": agent.edge,
-                "cloud": agent.cloud,
-            }
-            for a, agent in out.agents.items()
-        },
-    }
+    return summary(out.end_s, {a: (k.records, k.trace, k.edge, k.cloud) for a, k in out.agents.items()})
 
 
 def assert_same(s):
