@@ -22,7 +22,7 @@ OPTIONAL_METRICS = (
 )
 AGENT_METRICS = (
     "keyframes_generated", "keyframes_processed", "cloud_input_kf_ratio", "q_max", "ape_rmse_cloud_m",
-    "ape_rmse_edge_m", "ape_rmse_collab_m", "anchored_in_global_frame",
+    "ape_rmse_edge_m", "ape_rmse_collab_m", "anchored_in_global_frame", "camera_type", "frames_lost",
 )
 # metrics.map (the fused map against the scene's ground truth) as map_<key> columns
 MAP_METRICS = ("coverage", "free_precision", "occupied_precision", "occupied_recall", "ghost_share", "agents_fused")

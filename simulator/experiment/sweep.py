@@ -61,6 +61,7 @@ class Experiment(StrEnum):
     STRESS = "stress"  # Table 6 and Q_t / M_edge over time
     AGENTS_SCENE = "agents_scene"  # Table 5, Fig. 4 and 7
     RUNTIME = "runtime"  # Table 1
+    STEREO = "stereo"  # Table 4
     SCALE = "scale"  # fleet runs (no paper figure)
     TCP_DELAY = "tcp_delay"  # Fig. 9 (left) over link.transport tcp
     TCP_JITTER = "tcp_jitter"  # Fig. 9 (right) over link.transport tcp

@@ -1,4 +1,4 @@
-"""Paper Tables 1, 5 and 6 as Markdown and CSV, ours beside the paper's numbers.
+"""Paper Tables 1, 4, 5 and 6 as Markdown and CSV, ours beside the paper's numbers.
 
 Each table is a DataFrame with a `source` column (`ours` / `paper`); the Markdown shows ours first,
 then the paper's, with a note when our side has no results yet (e.g. link-only results carry no APE).
@@ -22,6 +22,13 @@ PAPER_TABLE_1 = [
     ("freiburg2_pioneer_slam3", "cloud", 135.001, 0.0130, 0.0162),
     ("freiburg2_pioneer_slam3", "local", 192.120, 0.0260, 0.0238),
 ]
+# Table 4: APE RMSE [m] on EuRoC Machine Hall, (method, MH01, MH02, MH03, overall); single agent each.
+PAPER_TABLE_4 = [
+    ("CCM-SLAM", 0.061, 0.081, 0.048, 0.065), ("Swarm-SLAM", 0.145, 0.079, 0.170, 0.136),
+    ("Proposed", 0.037, 0.045, 0.039, 0.041),
+]
+# Published stereo results on the whole V1_01_easy (Campos et al., T-RO 2021, Table II), for context.
+PUBLISHED_V1_01 = [("ORB-SLAM2 stereo", 0.035), ("ORB-SLAM3 stereo", 0.035)]
 # Table 5: (method, scene, agents, agent 1, agent 2, agent 3, overall) in metres; None = "Fail" or "-".
 PAPER_TABLE_5 = [
     ("Proposed", "basic", 2, 0.019, 0.032, None, 0.025), ("Proposed", "basic", 3, 0.026, 0.040, 0.017, 0.028),
@@ -94,6 +101,41 @@ def table_1(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRef]
 
 def _scene_of(label: str) -> str:
     return "extended" if label.startswith("extended") else "basic" if label.startswith("basic") else label
+
+
+def table_4(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRef]:
+    columns = ["source", "run", "agent", "camera", "frames_lost", "keyframes", "ape_edge_m", "ape_cloud_m"]
+    ours = []
+    for sweep in of_experiment(sweeps, "stereo"):
+        for _, row in sweep.done.iterrows():
+            label = str(row.get(sweep.x, row["scenario"]))
+            for i in range(16):
+                if _value(row, f"agent{i}_keyframes_generated") is None:
+                    continue
+                lost, keyframes = _value(row, f"agent{i}_frames_lost"), _value(row, f"agent{i}_keyframes_generated")
+                ours.append(("ours", label, i, _value(row, f"agent{i}_camera_type"),
+                             None if lost is None else int(lost), int(keyframes),
+                             _value(row, f"agent{i}_ape_rmse_edge_m"), _value(row, f"agent{i}_ape_rmse_cloud_m")))
+    ours_frame = pd.DataFrame(ours, columns=columns)
+    paper_columns = ["method", "mh01_m", "mh02_m", "mh03_m", "overall_m"]
+    paper = pd.DataFrame(PAPER_TABLE_4, columns=paper_columns)
+    text = "# Table 4: stereo APE RMSE\n\n"
+    text += ("The paper's Table 4 runs EuRoC Machine Hall MH_01-03; those sequences are not available here. "
+             "Ours: the 95-pair clip of EuRoC V1_01_easy (scored in the body frame, as its ground truth is "
+             "given; the drone stands on the floor in the clip, so its APE is not comparable to a whole "
+             "sequence's) and rendered stereo and RGB-D robots on the same route of the basic scene.\n\n")
+    text += "## Ours\n\n"
+    if ours_frame.empty:
+        text += "_n/a: no stereo sweep results._\n"
+        notes.add("Table 4: no stereo results; paper values only")
+    else:
+        text += markdown(ours_frame.drop(columns="source"), 4)
+    text += "\n## Paper (EuRoC MH_01-03, single agent)\n\n" + markdown(paper)
+    text += "\n## Published, whole V1_01_easy (Campos et al. 2021, Table II), for context\n\n"
+    text += markdown(pd.DataFrame(PUBLISHED_V1_01, columns=["method", "v1_01_m"]))
+    md, _ = _write(ours_frame, text, out, "table4_stereo")
+    return [FigureRef("table4", md, "Table 4: stereo APE RMSE on the EuRoC V1_01 clip and rendered stereo beside "
+                                    "RGB-D, with the paper's MH_01-03 rows (not available here)", "table")]
 
 
 def table_5(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRef]:

@@ -67,8 +67,10 @@ def write_outputs(
         seqs = sorted(cloud)
         cloud_t = np.array([cloud[s][0] for s in seqs])
         cloud_poses = np.array([cloud[s][1] for s in seqs]).reshape(-1, 4, 4)
-        gt = sequence_groundtruth(open_sequence(directory))  # in its own frame: camera (TUM) or body (EuRoC)
+        sequence = open_sequence(directory)
+        gt = sequence_groundtruth(sequence)  # in its own frame: camera (TUM) or body (EuRoC)
         metrics: dict[str, Any] = {
+            "camera_type": sequence.camera_type.value,
             "frames": int(replay.n_frames),
             **edge_frame_counts(replay.tracked, n),
             "keyframes_processed": int(host.processed[a]),

@@ -36,7 +36,7 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from simulator.camera import KINECT_V1_RGB_READOUT_S, TUM_DEFAULT, TUM_FR1, CameraIntrinsics
+from simulator.camera import KINECT_V1_RGB_READOUT_S, TUM_DEFAULT, TUM_FR1, CameraIntrinsics, CameraType
 from simulator.errors import DataError
 from simulator.input_files import read_text, read_yaml
 
@@ -178,6 +178,8 @@ MAX_LIST_BYTES = 256 * 2**20  # rgb.txt, depth.txt, groundtruth.txt
 
 class TumSequence:
     """A TUM RGB-D layout sequence: associated frames, intrinsics, optional groundtruth and mount."""
+
+    camera_type = CameraType.RGBD
 
     def __init__(
         self,

@@ -54,7 +54,7 @@ def link_results(tmp_path_factory):
 def test_link_only_results_draw_ratio_and_queue_panels_and_say_na_for_ape(link_results, tmp_path):
     refs = make_figures(link_results, out_dir=tmp_path)
     keys = [r.key for r in refs]
-    assert keys == ["fig8", "fig11", "queue_outage", "queue_stress", "table1", "table5", "table6"]
+    assert keys == ["fig8", "fig11", "queue_outage", "queue_stress", "table1", "table4", "table5", "table6"]
     for ref in refs:
         assert ref.path.exists() and ref.path.stat().st_size > (10_000 if ref.kind == "figure" else 100), ref
     readme = (tmp_path / "README.md").read_text()
@@ -138,7 +138,7 @@ def test_slam_shaped_results_fill_table5_table1_and_the_map_figures(tmp_path):
         ("local", {"runtime_s": 12.5, "tracking_ms_median": 25.0, "tracking_ms_mean": 26.0}),
         ("cloud_edge", {"runtime_s": 7.0, "tracking_ms_median": 15.0, "tracking_ms_mean": 16.0})])
     refs = make_figures(tmp_path)
-    assert [r.key for r in refs] == ["fig12", "fig4", "fig7", "table1", "table5", "table6"]
+    assert [r.key for r in refs] == ["fig12", "fig4", "fig7", "table1", "table4", "table5", "table6"]
     table5 = (tmp_path / "tables/table5_ape.md").read_text()
     # collaborative per agent and overall (RMS of the agents), agents tied in, own-alignment overall, paper's
     assert "| basic | 2 | 0.040 | 0.050 | - | 0.045 | 2/2 | 0.035 | 0.025 |" in table5
@@ -178,3 +178,23 @@ def test_cli_figures_run_sweeps_resumes_and_reports_unloadable_files(tmp_path, c
     assert (tmp_path / "res/figures/queue_stress.png").exists()
     assert main(args) == 0
     assert "│ 1      │ 0   │ 1       │ 0" in capsys.readouterr().out  # resumed: nothing run again
+
+
+def test_stereo_results_fill_table4_beside_the_papers_rows(tmp_path):
+    def agents(*rows):
+        out = {}
+        for i, (camera, lost, keyframes, edge, cloud) in enumerate(rows):
+            out |= {f"agent{i}_camera_type": camera, f"agent{i}_frames_lost": lost,
+                    f"agent{i}_keyframes_generated": keyframes, f"agent{i}_ape_rmse_edge_m": edge,
+                    f"agent{i}_ape_rmse_cloud_m": cloud}
+        return out
+
+    fake_slam_sweep(tmp_path, "stereo", "stereo", "scenario_file", [
+        ("v101_stereo_cloud", agents(("stereo", 0, 15, 0.0009, 0.0006))),
+        ("basic_stereo", agents(("rgbd", 0, 110, 0.02, 0.03), ("stereo", 0, 105, 0.025, None)))])
+    make_figures(tmp_path)
+    table4 = (tmp_path / "tables/table4_stereo.md").read_text()
+    assert "| v101_stereo_cloud | 0 | stereo | 0 | 15 | 0.0009 | 0.0006 |" in table4
+    assert "| basic_stereo | 1 | stereo | 0 | 105 | 0.0250 | - |" in table4
+    assert "| Proposed | 0.037 | 0.045 | 0.039 | 0.041 |" in table4 and "| ORB-SLAM3 stereo | 0.035 |" in table4
+    assert "MH_01-03; those sequences are not available here" in table4

@@ -94,8 +94,10 @@ def test_scenario_axis_takes_base_files(tmp_path):
 def test_every_shipped_sweep_expands_and_slam_sweeps_use_the_paper_grids():
     sources = {path.stem: {p.source for p in load_sweep(path).points} for path in sorted(SWEEPS.glob("*.yaml"))}
     assert all(v == {"synthetic"} for k, v in sources.items() if k.startswith("link_")), sources
-    assert all(v == {"world"} for k, v in sources.items() if not k.startswith("link_") and k != "runtime"), sources
+    assert all(v == {"world"} for k, v in sources.items()
+               if not k.startswith("link_") and k not in ("runtime", "stereo")), sources
     assert sources["runtime"] == {"tum"}
+    assert sources["stereo"] == {"euroc", "world"}  # Table 4: the real EuRoC clip and a rendered stereo robot
     import yaml
 
     grids = {name: yaml.safe_load((SWEEPS / f"{name}.yaml").read_text())["axes"] for name in

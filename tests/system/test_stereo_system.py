@@ -19,9 +19,7 @@ EUROC = PROJECT_ROOT / "scenarios/euroc/v101_stereo_cloud.yaml"
 
 @pytest.fixture(scope="module")
 def euroc_run(tmp_path_factory):
-    # the drone stands still in this clip: at the default tau_track it makes one keyframe; 0.6 makes 15
-    scenario = load_scenario(EUROC, overrides={"frontend.tau_track": 0.6})
-    return run_scenario(scenario, out_dir=tmp_path_factory.mktemp("runs") / "euroc")
+    return run_scenario(load_scenario(EUROC), out_dir=tmp_path_factory.mktemp("runs") / "euroc")
 
 
 def test_real_stereo_clip_through_edge_link_and_cloud(euroc_run):
@@ -65,6 +63,14 @@ def test_mixed_fleet_of_an_rgbd_and_a_stereo_robot(tmp_path):
     assert np.count_nonzero(grid.data == 0) > 100  # free space ray-cast from the stereo keyframes' depth
     run = json.loads((tmp_path / "run/run.json").read_text())
     assert run["status"] == "completed"
+
+
+def test_the_stereo_sweep_names_both_scenarios():
+    from simulator.experiment.sweep import load_sweep, scenario_of
+
+    sweep = load_sweep(PROJECT_ROOT / "scenarios/sweeps/stereo.yaml")
+    assert [scenario_of(point).name for point in sweep.points] == ["euroc_v101_stereo_cloud", "basic_stereo"]
+    assert sweep.experiment == "stereo"
 
 
 def test_every_file_the_replay_key_names_exists():
