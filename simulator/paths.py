@@ -13,9 +13,17 @@ def resolve_input_path(path: str | Path, base_dir: Path | None = None) -> Path:
     path = Path(path)
     if path.is_absolute():
         return path
-    if base_dir is not None and (base_dir / path).exists():
+    if base_dir is not None and _exists(base_dir / path):
         return base_dir / path
     return PROJECT_ROOT / path
+
+
+def _exists(path: Path) -> bool:
+    """exists(), where a name the file system refuses (too long, ...) is simply not there."""
+    try:
+        return path.exists()
+    except OSError:
+        return False
 
 
 def shared_data_dir() -> Path:

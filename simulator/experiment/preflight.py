@@ -80,7 +80,8 @@ def estimate(scenario: Scenario) -> RunEstimate:
     horizon_s = scenario.duration_s + scenario.drain_s
     if scenario.source is SourceKind.WORLD and scenario.world is not None:
         world = scenario.world
-        frames = float(sum(math.ceil(scenario.duration_s * world.camera_of(a).rate_hz) for a in range(agents)))
+        robots = len(world.robots)  # agents beyond the robots (robot_replay) carry their robot's camera
+        frames = float(sum(math.ceil(scenario.duration_s * world.camera_of(a % robots).rate_hz) for a in range(agents)))
         keyframes = frames / 5  # about one keyframe every 5 frames (basic scene at 10 Hz: 1.9 Hz)
         memory = SLAM_BASE_BYTES + keyframes * BYTES_PER_SLAM_KEYFRAME
         return RunEstimate(keyframes, keyframes * EVENTS_PER_KEYFRAME, memory, frames)

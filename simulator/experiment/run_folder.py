@@ -14,7 +14,6 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from simulator import partial_folders
@@ -22,7 +21,7 @@ from simulator.code_digest import simulator_code_digest
 from simulator.experiment.columns import RecordColumns, RunColumns, TraceColumns, run_columns
 from simulator.input_files import os_error_message
 from simulator.output_paths import OutputPathError, Replace, check_run_folder_target
-from simulator.system.outcome import FATE_NAMES, Fate, LinkTrace, SimOutcome
+from simulator.system.outcome import FATE_NAMES, ComputeSeries, Fate, LinkTrace, SimOutcome
 
 VERSIONED_PACKAGES = (
     "slamsim",
@@ -75,31 +74,41 @@ def _with_nulls(times_s: np.ndarray) -> pa.Array:
     return pa.array(times_s, mask=np.isnan(times_s))
 
 
-def timeseries_table(traces: dict[int, TraceColumns], lt: LinkTrace) -> pa.Table:
-    """Two kinds of rows: `queue` (every change of an agent's Q_t / M_edge) and `link` (samples)."""
+def timeseries_table(
+    traces: dict[int, TraceColumns], lt: LinkTrace, compute: ComputeSeries | None = None
+) -> pa.Table:
+    """Kinds of rows: `queue` (every change of an agent's Q_t / M_edge), `link` (samples), and in SLAM
+    runs `frame_skipped` (agent, frame) and `cloud_backlog` (every change of the backend's backlog)."""
     t, q, queue_bytes, fixed = (np.concatenate(c) for c in zip(*traces.values(), strict=True))
     agent = np.repeat(np.array(list(traces), np.int32), [len(c[0]) for c in traces.values()])
-    n_queue, n_link = len(t), len(lt.t_s)
+    compute = compute or ComputeSeries()
+    skips, backlog = compute.frames_skipped, compute.cloud_backlog
+    sizes = (len(t), len(lt.t_s), len(skips), len(backlog))  # the four kinds, in this order
 
-    def queue_rows(values: np.ndarray, kind: pa.DataType) -> pa.Array:
-        return pa.concat_arrays([pa.array(values, kind), pa.nulls(n_link, kind)])
+    def rows(kind: pa.DataType, **blocks: Any) -> pa.Array:
+        """A column: the given kinds' values (queue=, link=, skip=, backlog=), nulls elsewhere."""
+        parts = [blocks.get(name) for name in ("queue", "link", "skip", "backlog")]
+        return pa.concat_arrays([pa.nulls(n, kind) if v is None else pa.array(v, kind)
+                                 for v, n in zip(parts, sizes, strict=True)])
 
-    def link_rows(values: list[Any], kind: pa.DataType) -> pa.Array:
-        return pa.concat_arrays([pa.nulls(n_queue, kind), pa.array(values, kind)])
-
+    names = ("queue", "link", "frame_skipped", "cloud_backlog")
+    kinds = [k for k, n in zip(names, sizes, strict=True) for _ in range(n)]
     return pa.table(
         {
-            "t_s": pa.concat_arrays([pa.array(t), pa.array(lt.t_s, pa.float64())]),
-            "kind": pc.if_else(pa.array(np.arange(n_queue + n_link) < n_queue), "queue", "link"),
-            "agent": queue_rows(agent, pa.int32()),
-            "q_t": queue_rows(q, pa.int32()),
-            "queue_bytes": queue_rows(queue_bytes, pa.int64()),
-            "m_edge_bytes": queue_rows(queue_bytes + fixed, pa.int64()),
-            "link": link_rows(lt.link, pa.string()),
-            "backlog_bytes": link_rows(lt.backlog_bytes, pa.float64()),
-            "backlog_packets": link_rows(lt.backlog_packets, pa.int64()),
-            "link_off": link_rows(lt.off, pa.bool_()),
-            "served_bytes": link_rows(lt.served_bytes, pa.float64()),
+            "t_s": rows(pa.float64(), queue=t, link=lt.t_s, skip=[s[1] for s in skips],
+                        backlog=[b[0] for b in backlog]),
+            "kind": pa.array(kinds, pa.string()),
+            "agent": rows(pa.int32(), queue=agent, skip=[s[0] for s in skips]),
+            "q_t": rows(pa.int32(), queue=q),
+            "queue_bytes": rows(pa.int64(), queue=queue_bytes),
+            "m_edge_bytes": rows(pa.int64(), queue=queue_bytes + fixed),
+            "link": rows(pa.string(), link=lt.link),
+            "backlog_bytes": rows(pa.float64(), link=lt.backlog_bytes),
+            "backlog_packets": rows(pa.int64(), link=lt.backlog_packets),
+            "link_off": rows(pa.bool_(), link=lt.off),
+            "served_bytes": rows(pa.float64(), link=lt.served_bytes),
+            "frame": rows(pa.int64(), skip=[s[2] for s in skips]),
+            "cloud_backlog": rows(pa.int32(), backlog=[b[1] for b in backlog]),
         }
     )
 
@@ -152,7 +161,9 @@ def run_record(
     wall_time_s: float,
     metrics: dict[str, Any],
     started_at: datetime,
+    calibration: dict[str, str] | None = None,
 ) -> dict[str, Any]:
+    """`calibration`: the cost model a SLAM run used (file and digest; cost_model.calibration_identity)."""
     return {
         "scenario": scenario_name,
         "status": status,
@@ -160,6 +171,7 @@ def run_record(
         "seed": seed,
         "config_hash": config_hash,
         "code_digest": simulator_code_digest(),  # which code wrote this folder (a sweep re-runs others)
+        "calibration": calibration,  # which cost model timed it (a sweep re-runs a point if it changed)
         "started_at": started_at.astimezone(UTC).isoformat(timespec="seconds"),
         "host": socket.gethostname(),
         "wall_time_s": wall_time_s,
@@ -174,7 +186,8 @@ def write_tables(
 ) -> None:
     """`columns`: run_columns(outcome), if already built."""
     columns = columns if columns is not None else run_columns(outcome)
-    pq.write_table(timeseries_table(columns.traces, outcome.link_trace), folder / "timeseries.parquet")
+    pq.write_table(timeseries_table(columns.traces, outcome.link_trace, outcome.compute),
+                   folder / "timeseries.parquet")
     if write_messages:
         pq.write_table(messages_table(columns.records), folder / "messages.parquet")
 

@@ -12,6 +12,7 @@ from simulator.experiment.run_folder import now_utc, run_record, write_atomicall
 from simulator.experiment.scenario import Scenario, SourceKind, config_hash, resolved_config, run_folder_name
 from simulator.output_paths import Replace
 from simulator.paths import results_dir
+from simulator.system.cost_model import calibration_identity
 from simulator.system.link_only import Progress, cyclic_gc_paused, run_link_only
 from simulator.system.outcome import SimOutcome
 
@@ -26,6 +27,13 @@ class RunResult:
     metrics: dict[str, Any]
     record: dict[str, Any]
     outcome: SimOutcome
+
+
+def run_calibration(scenario: Scenario) -> dict[str, str] | None:
+    """The calibration a SLAM run is timed with (None: link-only, or `timing: measured`)."""
+    if scenario.source is SourceKind.SYNTHETIC or scenario.timing.measured:
+        return None
+    return calibration_identity(scenario.timing.model)
 
 
 def default_run_dir(scenario: Scenario) -> Path:
@@ -82,6 +90,7 @@ def run_scenario(
             wall_time_s=time.perf_counter() - wall_start,
             metrics=metrics,
             started_at=started_at,
+            calibration=run_calibration(scenario),
         )
         write_json(folder / "run.json", record)
         result.update(record=record, metrics=metrics)

@@ -27,9 +27,10 @@ from simulator.system.config import (
     NetworkConfig,
     OutputConfig,
     ProtocolConfig,
+    RobotReplayConfig,
     SourceKind,
     SyntheticSourceConfig,
-    Timing,
+    TimingConfig,
     Transport,
     TumSourceConfig,
 )
@@ -65,10 +66,10 @@ class Scenario(StrictModel):
     cloud: CloudConfig = Field(default_factory=CloudConfig)
     output: OutputConfig = Field(default_factory=OutputConfig)
     mode: Mode = Mode.CLOUD_EDGE
-    timing: Timing = Timing.MODEL
-    calibration: Path | None = None  # cost-model constants (default: the packaged calibration)
+    timing: TimingConfig = Field(default_factory=TimingConfig)  # model (default) | measured | {model: PATH}
     edge: EdgeConfig = Field(default_factory=EdgeConfig)
     world: WorldConfig | None = None  # source: world (rendered frames)
+    robot_replay: RobotReplayConfig | None = None  # more agents than world.robots: they replay recordings
     tum: TumSourceConfig | None = None  # source: tum (real sequences)
     euroc: EurocSourceConfig | None = None  # source: euroc (real stereo sequences)
     frontend: FrontendConfig = Field(default_factory=FrontendConfig)  # the edge's visual odometry
@@ -101,8 +102,10 @@ class Scenario(StrictModel):
             raise ValueError(
                 f"mode: local runs the real backend: it needs source world, tum or euroc, got source: {self.source}"
             )
-        if self.world is not None and self.agents != len(self.world.robots):
-            raise ValueError(f"agents ({self.agents}) must equal the number of world.robots ({len(self.world.robots)})")
+        robots = len(self.world.robots) if self.world is not None else self.agents
+        if self.agents != robots and self.robot_replay is None:
+            raise ValueError(f"agents ({self.agents}) must equal the number of world.robots ({robots}) "
+                             "(or give a robot_replay section)")
         if self.backend.anchoring is Anchoring.KNOWN_INITIAL_POSES and self.source is not SourceKind.WORLD:
             raise ValueError(
                 "backend.anchoring known_initial_poses needs source: world (the robots' start poses), "
@@ -164,7 +167,8 @@ def _resolve_relative_paths(raw: dict[str, Any], base_dir: Path) -> None:
 
 
 def _resolve_data_paths(raw: dict[str, Any], base_dir: Path) -> None:
-    """TUM and EuRoC sequence, calibration and vocabulary paths: as trace paths (resolve_input_path)."""
+    """TUM and EuRoC sequence, calibration (`timing.model`) and vocabulary paths: as trace paths
+    (resolve_input_path)."""
 
     def resolve(value: Any) -> Any:
         return str(resolve_input_path(value, base_dir)) if isinstance(value, str) else value
@@ -173,8 +177,9 @@ def _resolve_data_paths(raw: dict[str, Any], base_dir: Path) -> None:
         section = raw.get(kind)
         if isinstance(section, dict) and isinstance(section.get("sequences"), list):
             section["sequences"] = [resolve(v) for v in section["sequences"]]
-    if "calibration" in raw:
-        raw["calibration"] = resolve(raw["calibration"])
+    timing = raw.get("timing")
+    if isinstance(timing, dict) and "model" in timing:
+        timing["model"] = resolve(timing["model"])
     vocabulary = raw.get("backend", {}).get("vocabulary") if isinstance(raw.get("backend"), dict) else None
     if isinstance(vocabulary, dict):
         for key in ("dbow2_path", "trained_path"):

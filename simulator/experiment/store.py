@@ -9,8 +9,9 @@
 ```
 
 A point is done when its run.json exists with status completed or crashed (a crash *is* a result,
-e.g. local mode out of memory) and was written by this version of the code (its code digest); a
-point with only error.json, or run by other code, is run again.
+e.g. local mode out of memory), was written by this version of the code (its code digest) and, for a
+SLAM run, timed by the same calibration (its digest: a re-calibrated file is a new reuse key); a
+point with only error.json, or run by other code or another calibration, is run again.
 """
 
 import contextlib
@@ -27,6 +28,7 @@ from simulator.errors import SlamsimError
 from simulator.experiment.sweep import SweepPoint
 from simulator.partial_folders import remove_stale_files, remove_stale_partials, temporary_sibling
 from simulator.paths import results_dir
+from simulator.system.cost_model import calibration_identity
 from simulator.system.outcome import RunStatus
 
 DONE_STATUSES = (RunStatus.COMPLETED, RunStatus.CRASHED)
@@ -57,6 +59,18 @@ def read_json(path: Path) -> dict[str, Any] | None:
     return data if isinstance(data, dict) else None
 
 
+def point_calibration(point: SweepPoint) -> dict[str, str] | None:
+    """The calibration the point's run would use now (file and digest of its constants)."""
+    timing = point.raw.get("timing")
+    if point.source == "synthetic" or timing == "measured" or (isinstance(timing, dict) and timing.get("measured")):
+        return None
+    model = timing.get("model") if isinstance(timing, dict) else None
+    try:
+        return calibration_identity(Path(model) if model else None)
+    except (OSError, SlamsimError):
+        return None  # the run itself will report it
+
+
 class SweepStore:
     def __init__(self, root: Path) -> None:
         self.root = Path(root)
@@ -77,6 +91,10 @@ class SweepStore:
             return False
         if record.get("code_digest") != simulator_code_digest():
             log.info("%s was run by other code (%s): running it again", point.folder_name, record.get("code_digest"))
+            return False
+        used = record.get("calibration")
+        if used is not None and used != point_calibration(point):
+            log.info("%s was timed by another calibration (%s): running it again", point.folder_name, used)
             return False
         return True
 

@@ -60,8 +60,10 @@ class Experiment(StrEnum):
     LOOP_CLOSURE = "loop_closure"  # Fig. 12
     STRESS = "stress"  # Table 6 and Q_t / M_edge over time
     AGENTS_SCENE = "agents_scene"  # Table 5, Fig. 4 and 7
-    RUNTIME = "runtime"  # Table 1
+    RUNTIME = "runtime"  # Tables 1-3
     STEREO = "stereo"  # Table 4
+    EDGE_SPEED = "edge_speed"  # tracking, frames skipped, APE against edge speed, local vs cloud-edge
+    AGENTS_LOAD = "agents_load"  # the cloud under the load of many agents (section 4.4)
     SCALE = "scale"  # fleet runs (no paper figure)
     TCP_DELAY = "tcp_delay"  # Fig. 9 (left) over link.transport tcp
     TCP_JITTER = "tcp_jitter"  # Fig. 9 (right) over link.transport tcp

@@ -20,12 +20,14 @@ keyframes at the optimised poses (loop-triggered reconstruction).
 """
 
 import logging
+from collections import Counter
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import gtsam
 import numpy as np
 
-from simulator.slam.backend_config import Anchoring, BackendConfig, InformationSource
+from simulator.slam.backend_config import Anchoring, BackendConfig, InformationSource, RobustKernel
 from simulator.slam.bow_database import BowDatabase
 from simulator.slam.covisibility import CovisibilityConfig, covisibility_edges
 from simulator.slam.depth_scan import placement, planar_scan
@@ -35,14 +37,25 @@ from simulator.slam.keyframe_db import KeyframeDatabase, KeyframeRecord, keypoin
 from simulator.slam.loop_closure import LoopDetector, LoopResult
 from simulator.slam.occupancy import InverseSensorModel, OccupancyGrid
 from simulator.slam.pose_graph import FactorKind, FactorSpec, PoseGraph, diagonal_information, pose_key
+from simulator.slam.stage_log import Clock, Stage, StageLog, StageRun
 from simulator.slam.vocabulary import Vocabulary, configured_vocabulary
 
 logger = logging.getLogger(__name__)
 
 
+class LoopOutcome(StrEnum):
+    """What became of one verified loop candidate (the host sums these; nothing else counts loops)."""
+
+    INTRA_ACCEPTED = "intra_accepted"  # its factor entered the graph
+    INTER_ACCEPTED = "inter_accepted"  # its factor entered the graph (now, or once an agent got anchored)
+    INTER_PENDING = "inter_pending"  # verified between two unanchored agents: waits, no factor, no batch
+    INTRA_REJECTED = "intra_rejected"  # failed geometric verification
+    INTER_REJECTED = "inter_rejected"
+
+
 @dataclass
 class BackendWork:
-    """Work done for one keyframe, for the compute-time cost model."""
+    """Summary of the work done for one keyframe (the per-stage counts are in `ProcessReport.stages`)."""
 
     bow_words: int = 0
     bow_postings: int = 0
@@ -55,7 +68,7 @@ class BackendWork:
     new_factors: int = 0
     variables_reeliminated: int = 0
     batch_optimization: bool = False
-    batch_iterations: int = 0
+    batch_iterations: int = 0  # Levenberg-Marquardt iterations (0 for GNC, whose count GTSAM does not expose)
     grid_cells_updated: int = 0
     keyframes_reintegrated: int = 0
     # covisibility registration of the new keyframe against its predecessors (slam/covisibility.py)
@@ -73,11 +86,29 @@ class ProcessReport:
     processed: bool  # False if this keyframe had been processed before (nothing done)
     work: BackendWork = field(default_factory=BackendWork)
     loops: list[LoopResult] = field(default_factory=list)
-    intra_accepted: int = 0
-    inter_accepted: int = 0
-    intra_rejected: int = 0
-    inter_rejected: int = 0
+    outcomes: Counter[LoopOutcome] = field(default_factory=Counter)
     anchored_agents: list[int] = field(default_factory=list)  # agents tied into the global frame now
+    stages: dict[str, StageRun] = field(default_factory=dict)  # per stage: work counts and CPU seconds
+
+    @property
+    def intra_accepted(self) -> int:
+        return self.outcomes[LoopOutcome.INTRA_ACCEPTED]
+
+    @property
+    def inter_accepted(self) -> int:
+        return self.outcomes[LoopOutcome.INTER_ACCEPTED]
+
+
+def configured_pose_graph(config: BackendConfig, kernel: RobustKernel | None = None) -> PoseGraph:
+    """An empty pose graph with the backend's solver settings (`kernel` overrides the configured one)."""
+    return PoseGraph(
+        kernel=config.robust_kernel if kernel is None else kernel,
+        kernel_width=config.robust_kernel_width,
+        relinearize_threshold=config.isam2_relinearize_threshold,
+        batch_max_iterations=config.batch_max_iterations,
+        batch_relative_tol=config.batch_relative_error_tol,
+        gnc_inlier_probability=config.gnc_inlier_probability,
+    )
 
 
 @dataclass(frozen=True)
@@ -89,20 +120,21 @@ class RobotGeometry:
 
 
 class CloudBackend:
-    def __init__(self, config: BackendConfig, vocabulary: Vocabulary, robots: RobotGeometry | None = None) -> None:
+    def __init__(
+        self,
+        config: BackendConfig,
+        vocabulary: Vocabulary,
+        robots: RobotGeometry | None = None,
+        clock: Clock | None = None,
+    ) -> None:
+        """`clock`: how stages are timed (default: the thread's CPU time, `time.thread_time`)."""
         self.config = config
+        self.clock = clock
         self.vocabulary = vocabulary
         self.keyframes = KeyframeDatabase()
         self.bow_db = BowDatabase(vocabulary.n_words)
         self.detector = LoopDetector(config, self.keyframes, self.bow_db)
-        self.graph = PoseGraph(
-            kernel=config.robust_kernel,
-            kernel_width=config.robust_kernel_width,
-            relinearize_threshold=config.isam2_relinearize_threshold,
-            batch_max_iterations=config.batch_max_iterations,
-            batch_relative_tol=config.batch_relative_error_tol,
-            gnc_inlier_probability=config.gnc_inlier_probability,
-        )
+        self.graph = configured_pose_graph(config)
         self.model = InverseSensorModel(
             config.l_occ, config.l_free, config.l_prior, config.l_min, config.l_max, config.delta_m
         )
@@ -117,7 +149,7 @@ class CloudBackend:
         self._base_T_cam = None if robots.camera_mount is None else np.asarray(robots.camera_mount, dtype=np.float64)
         self._priors: dict[int, list[tuple[int, int, bool]]] = {}  # agent -> [(spec index, seq, strong)]
         self._pending_inter: list[LoopResult] = []
-        self._loops = {"intra": 0, "inter": 0}
+        self._outcomes: Counter[LoopOutcome] = Counter()  # every processed keyframe's loop outcomes
         self._cast_pose: dict[int, np.ndarray] = {}  # entry -> pose its scan was ray-cast at
         self._fused: FusedMap | None = None
         self._fused_dirty = True
@@ -130,10 +162,22 @@ class CloudBackend:
         return cls(config, configured_vocabulary(src.dbow2_path, src.trained_path))
 
     # ------------------------------------------------------------------------------ insertion
-    def insert(self, kf: Keyframe) -> bool:
-        """Store a keyframe once; False (nothing stored) for a duplicate (agent_id, seq)."""
+    def _stage_log(self) -> StageLog:
+        return StageLog() if self.clock is None else StageLog(self.clock)
+
+    def insert(self, kf: Keyframe, stages: StageLog | None = None) -> bool:
+        """Store a keyframe once; False (nothing stored) for a duplicate (agent_id, seq). `stages` gets
+        the insert's work and CPU time (stage `insert`) when given."""
         if (kf.agent_id, kf.seq) in self.keyframes:
             return False
+        with (stages if stages is not None else self._stage_log()).stage(Stage.INSERT) as run:
+            record = self._record(kf)
+            self.keyframes.add(record)
+            self.bow_db.add(record.bow)
+            run.add(descriptors=len(kf.descriptors), depth_pixels=kf.depth_m.size, scan_rays=len(record.scan))
+        return True
+
+    def _record(self, kf: Keyframe) -> KeyframeRecord:
         cfg = self.config
         intr = kf.intrinsics
         bow, nodes = self.vocabulary.transform_with_nodes(kf.descriptors, cfg.match_level)
@@ -148,7 +192,7 @@ class CloudBackend:
             cfg.max_depth_m,
             cfg.scan_row_stride,
         )
-        record = KeyframeRecord(
+        return KeyframeRecord(
             entry=len(self.keyframes),
             agent_id=kf.agent_id,
             seq=kf.seq,
@@ -165,27 +209,27 @@ class CloudBackend:
             rgb=kf.rgb.copy() if cfg.store_images else None,
             depth_m=kf.depth_m.copy() if cfg.store_images else None,
         )
-        self.keyframes.add(record)
-        self.bow_db.add(record.bow)
-        return True
 
     # ------------------------------------------------------------------------------ processing
     def process(self, kf: Keyframe) -> ProcessReport:
-        """Loop detection, graph update and map update for an inserted keyframe (inserts it if needed)."""
-        self.insert(kf)
+        """Loop detection, graph update and map update for an inserted keyframe (inserts it if needed).
+        The report holds each stage's work counts and CPU time (`stages`) and each loop's outcome."""
+        log = self._stage_log()
+        self.insert(kf, log)
         record = self.keyframes.get(kf.agent_id, kf.seq)
         assert record is not None
         report = ProcessReport(kf.agent_id, kf.seq, processed=not record.in_graph)
         if record.in_graph:
             return report
         w = report.work
-        self._add_to_graph(record)
+        with log.stage(Stage.GRAPH_BOOKKEEPING) as run:
+            run.add(agent_keyframes=len(self.keyframes.agent_records(record.agent_id)))
+            self._add_to_graph(record)
         if self.config.covisibility:
-            self._add_covisibility(record, w)
+            self._add_covisibility(record, log, w)
         self.keyframes.mark_in_graph(record)
-        accepted: list[LoopResult] = []
         if self.config.loop_closure:
-            q = self.detector.query(record)
+            q = self.detector.query(record, log)
             for name in (
                 "bow_words",
                 "bow_postings",
@@ -196,39 +240,76 @@ class CloudBackend:
             ):
                 setattr(w, name, getattr(q.work, name))
             report.loops = q.results
-            for res in q.results:
-                if res.accepted:
-                    accepted.append(res)
-                elif res.inter_agent:
-                    report.inter_rejected += 1
-                else:
-                    report.intra_rejected += 1
-        initial = self._apply_loops(accepted, report)
-        if initial is not None and (self.config.batch_after_loop or report.anchored_agents):
+        accepted = [res for res in report.loops if res.accepted]
+        for res in report.loops:
+            if not res.accepted:
+                report.outcomes[LoopOutcome.INTER_REJECTED if res.inter_agent else LoopOutcome.INTRA_REJECTED] += 1
+        with log.stage(Stage.GRAPH_BOOKKEEPING) as run:
+            run.add(graph_nodes=self.graph.n_nodes, loops=len(accepted))
+            added, initial = self._apply_loops(accepted, report)
+            run.add(anchorings=len(report.anchored_agents))
+        if added and (self.config.batch_after_loop or report.anchored_agents):
             # An anchoring moves an agent's nodes, which only a restart from new values can do. The batch
             # also takes the keyframe's node and odometry, so no iSAM2 step precedes it.
-            batch = self.graph.optimize_batch(initial)
-            w.batch_optimization, w.batch_iterations = True, batch.iterations
-            w.new_factors = 1 + w.covis_edges + len(accepted)
-        else:  # one iSAM2 step with this keyframe's node, its factor and any loops
-            stats = self.graph.update()
-            w.new_factors, w.variables_reeliminated = stats.new_factors, stats.variables_reeliminated
+            self._batch(log, w, initial)
+            w.new_factors = 1 + w.covis_edges + added
+        else:  # one iSAM2 step with this keyframe's node, its factors and any loops
+            self._graph_update(log, w)
         w.graph_nodes, w.graph_factors = self.graph.n_nodes, self.graph.n_factors
-        if accepted and self.config.reconstruct_after_loop:
-            agents = {r.query[0] for r in accepted} | {r.candidate[0] for r in accepted} | set(self._anchors)
-            for agent in sorted(agents):
-                if self._moved(agent):
-                    cells, n = self._rebuild_grid(agent)
-                    w.grid_cells_updated += cells
-                    w.keyframes_reintegrated += n
-                elif agent == record.agent_id:
-                    w.grid_cells_updated += self._integrate(record)
-            if record.agent_id not in agents:
-                w.grid_cells_updated += self._integrate(record)
+        if added and self.config.reconstruct_after_loop:
+            loop_agents = {r.query[0] for r in accepted} | {r.candidate[0] for r in accepted} | set(self._anchors)
+            self._reconstruct(sorted(loop_agents), record, log, w)
         else:
-            w.grid_cells_updated += self._integrate(record)
+            self._grid_update(record, log, w)
         self._fused_dirty = True
+        report.stages = log.runs
+        self._outcomes.update(report.outcomes)
         return report
+
+    def _graph_update(self, log: StageLog, w: BackendWork) -> None:
+        with log.stage(Stage.GRAPH_UPDATE) as run:
+            stats = self.graph.update()
+            run.add(
+                graph_nodes=self.graph.n_nodes,  # iSAM2 checks every variable for relinearisation
+                new_factors=stats.new_factors,
+                new_values=stats.new_values,
+                variables_reeliminated=stats.variables_reeliminated,
+                variables_relinearized=stats.variables_relinearized,
+            )
+        w.new_factors += stats.new_factors
+        w.variables_reeliminated += stats.variables_reeliminated
+
+    def _batch(self, log: StageLog, w: BackendWork, initial: gtsam.Values | None) -> None:
+        gnc = self.config.robust_kernel is RobustKernel.GNC
+        with log.stage(Stage.BATCH_GNC if gnc else Stage.BATCH_OPTIMIZATION) as run:
+            batch = self.graph.optimize_batch(initial)
+            # never a negative count into the cost model (GNC's iterations were once a -1 sentinel)
+            iterations = max(batch.iterations, 0)
+            run.add(nodes=batch.nodes, factors=batch.factors, iterations=iterations)
+            run.add(node_iterations=batch.nodes * iterations, factor_iterations=batch.factors * iterations)
+        w.batch_optimization, w.batch_iterations = True, iterations
+
+    def _grid_update(self, record: KeyframeRecord, log: StageLog, w: BackendWork) -> None:
+        with log.stage(Stage.GRID_UPDATE) as run:
+            work = self._integrate(record)
+            run.add(**work)
+        w.grid_cells_updated += work["cells"]
+
+    def _reconstruct(self, agents: list[int], record: KeyframeRecord, log: StageLog, w: BackendWork) -> None:
+        """Loop-triggered reconstruction: rebuild the grids of the agents whose keyframes moved."""
+        integrate_new = record.agent_id not in agents
+        with log.stage(Stage.MAP_REBUILD) as run:
+            for agent in agents:
+                run.add(keyframes_checked=len(self.keyframes.agent_records(agent)), graph_nodes=self.graph.n_nodes)
+                if self._moved(agent):
+                    work = self._rebuild_grid(agent)
+                    run.add(agents_rebuilt=1, **work)
+                    w.grid_cells_updated += work.get("cells", 0)
+                    w.keyframes_reintegrated += work.get("keyframes_reintegrated", 0)
+                elif agent == record.agent_id:
+                    integrate_new = True
+        if integrate_new:
+            self._grid_update(record, log, w)
 
     def _add_to_graph(self, rec: KeyframeRecord) -> None:
         cfg = self.config
@@ -261,14 +342,19 @@ class CloudBackend:
         idx = self.graph.add_factor(FactorSpec(FactorKind.PRIOR, (key,), prior, info, tag=f"agent{rec.agent_id}"))
         self._priors.setdefault(rec.agent_id, []).append((idx, rec.seq, strong))
 
-    def _add_covisibility(self, rec: KeyframeRecord, w: BackendWork) -> None:
+    def _add_covisibility(self, rec: KeyframeRecord, log: StageLog, w: BackendWork) -> None:
         """Between factors from the keyframe's covisible predecessors (same agent and segment)."""
-        earlier = sorted(
-            (r for r in self.keyframes.agent_records(rec.agent_id) if r.in_graph and r.segment == rec.segment
-             and r.seq < rec.seq),
-            key=lambda r: r.seq,
-        )
-        res = covisibility_edges(rec, earlier, self._covis)
+        with log.stage(Stage.COVISIBILITY) as run:
+            earlier = sorted(
+                (r for r in self.keyframes.agent_records(rec.agent_id) if r.in_graph and r.segment == rec.segment
+                 and r.seq < rec.seq),
+                key=lambda r: r.seq,
+            )
+            res = covisibility_edges(rec, earlier, self._covis)
+            cw = res.work
+            run.add(agent_keyframes=len(self.keyframes.agent_records(rec.agent_id)), pairs=cw.pairs_tried,
+                    points_projected=cw.points_projected, descriptor_pairs=cw.descriptors_compared,
+                    refine_iterations=cw.refine_iterations, edges=cw.edges)
         by_entry = {r.entry: r for r in earlier}
         for edge in res.edges:
             a = by_entry[edge.entries[0]]
@@ -295,25 +381,24 @@ class CloudBackend:
         keys = (pose_key(*res.candidate), pose_key(*res.query))
         return FactorSpec(FactorKind.LOOP, keys, res.relative_pose, info, robust=True)
 
-    def _apply_loops(self, accepted: list[LoopResult], report: ProcessReport) -> gtsam.Values | None:
-        """Add accepted loops; returns the initial values for the batch step (None without a loop)."""
-        if not accepted:
-            return None
+    def _apply_loops(self, accepted: list[LoopResult], report: ProcessReport) -> tuple[int, gtsam.Values | None]:
+        """Add the accepted loops' factors (a loop between two unanchored agents waits, and adds none).
+        Returns the loop factors added now and the initial values for a batch step (moved values if an
+        agent got anchored, else None: start from the current estimate)."""
+        added = 0
         moved_values = None
         for res in accepted:
             a, b = res.candidate[0], res.query[0]
-            kind = "inter" if a != b else "intra"
-            if kind == "intra" or (a in self._anchors and b in self._anchors):
+            if a == b or (a in self._anchors and b in self._anchors):
                 self.graph.add_factor(self._loop_spec(res))
             elif a not in self._anchors and b not in self._anchors:
                 self._pending_inter.append(res)  # both in their own frames: wait for an anchor
+                report.outcomes[LoopOutcome.INTER_PENDING] += 1
+                continue
             else:
                 moved_values = self._anchor(res, report)
-            self._loops[kind] += 1
-            if kind == "inter":
-                report.inter_accepted += 1
-            else:
-                report.intra_accepted += 1
+            added += 1
+            report.outcomes[LoopOutcome.INTER_ACCEPTED if res.inter_agent else LoopOutcome.INTRA_ACCEPTED] += 1
         # Pending loops whose agents got anchored in the meantime.
         progress = True
         while progress and self._pending_inter:
@@ -327,8 +412,21 @@ class CloudBackend:
                 else:
                     continue
                 self._pending_inter.remove(res)
+                added += 1
+                report.outcomes[LoopOutcome.INTER_ACCEPTED] += 1
                 progress = True
-        return moved_values if moved_values is not None else self.graph.current_values()
+        return added, moved_values
+
+    @property
+    def loops_accepted(self) -> dict[str, int]:
+        """Loops that entered the graph so far, intra- and inter-agent (waiting ones not counted)."""
+        outcomes = self._outcomes
+        return {"intra": outcomes[LoopOutcome.INTRA_ACCEPTED], "inter": outcomes[LoopOutcome.INTER_ACCEPTED]}
+
+    @property
+    def pending_inter_loops(self) -> int:
+        """Verified inter-agent loops still waiting for one of their agents to be anchored."""
+        return len(self._pending_inter)
 
     def _anchor(self, res: LoopResult, report: ProcessReport) -> gtsam.Values:
         """Tie the unanchored agent of an inter-agent loop into the global frame."""
@@ -391,26 +489,29 @@ class CloudBackend:
         turn = np.arccos(np.clip(cos, -1.0, 1.0))
         return bool(np.any(shift > cfg.reconstruct_min_shift_m) or np.any(turn > cfg.reconstruct_min_rotation_rad))
 
-    def _integrate(self, rec: KeyframeRecord, pose: np.ndarray | None = None) -> int:
+    def _integrate(self, rec: KeyframeRecord, pose: np.ndarray | None = None) -> dict[str, int]:
+        """Cast a keyframe's planar scan into its agent's grid; its work: the scan's rays and the cells updated."""
         t = self.graph.pose(pose_key(rec.agent_id, rec.seq)) if pose is None else pose
         self._cast_pose[rec.entry] = t
         sensor_xy, heading = placement(t, self._scan_level(rec.pose_odom_cam), rec.scan)
-        return self._grid(rec.agent_id).integrate_scan(sensor_xy, heading, rec.scan)
+        cells = self._grid(rec.agent_id).integrate_scan(sensor_xy, heading, rec.scan)
+        return {"scan_rays": len(rec.scan), "cells": cells}
 
     def _scan_level(self, pose_odom_cam: np.ndarray) -> np.ndarray:
         """The frame depth scans are levelled in: the robot base (by the known mount), else the odometry frame."""
         return self._base_T_cam if self._base_T_cam is not None else pose_odom_cam
 
-    def _rebuild_grid(self, agent: int) -> tuple[int, int]:
+    def _rebuild_grid(self, agent: int) -> dict[str, int]:
+        """Rebuild one agent's grid from all its keyframes; the work summed over them."""
         grid = self._grid(agent)
         grid.reset()
         est = self.graph.estimate()
-        cells = n = 0
+        work: Counter[str] = Counter()
         for rec in self.keyframes.agent_records(agent):
             if rec.in_graph:
-                cells += self._integrate(rec, est.atPose3(pose_key(agent, rec.seq)).matrix())
-                n += 1
-        return cells, n
+                work.update(self._integrate(rec, est.atPose3(pose_key(agent, rec.seq)).matrix()))
+                work["keyframes_reintegrated"] += 1
+        return dict(work)
 
     def agent_grid(self, agent_id: int) -> OccupancyGrid:
         """The agent's log-odds grid (global frame once anchored, else its own odometry frame); an empty
@@ -456,10 +557,6 @@ class CloudBackend:
             return self._anchors[agent_id].copy()
         t = self.graph.estimate().atPose3(pose_key(agent_id, first.seq)).matrix()
         return t @ np.linalg.inv(first.pose_odom_cam)
-
-    @property
-    def loops_accepted(self) -> dict[str, int]:
-        return dict(self._loops)
 
     def memory_bytes(self) -> int:
         """Bytes held: keyframe records, BoW index, pose graph, grids."""

@@ -30,6 +30,7 @@ import numpy as np
 from simulator.slam.backend_config import BackendConfig
 from simulator.slam.bow_database import BowDatabase
 from simulator.slam.keyframe_db import KeyframeDatabase, KeyframeRecord
+from simulator.slam.stage_log import Stage, StageLog
 from simulator.slam.vocabulary import hamming
 
 logger = logging.getLogger(__name__)
@@ -60,12 +61,15 @@ class LoopResult:
 
 @dataclass
 class LoopQueryWork:
+    database_entries: int = 0  # keyframes in the database when queried
     bow_words: int = 0
     bow_postings: int = 0
     candidates_scored: int = 0
     candidates_verified: int = 0
     descriptor_pairs: int = 0  # query x candidate descriptors compared
+    matches: int = 0  # descriptor matches with depth handed to PnP
     ransac_iterations: int = 0
+    pnp_inliers: int = 0  # inliers refined by Levenberg-Marquardt
 
 
 @dataclass
@@ -206,8 +210,8 @@ def verify(
         pairs, pts3 = pairs[ok], pts3[ok]
     res.matches = len(pairs)
     if len(pairs) < cfg.min_inliers:
-        res.reason = f"{len(pairs)} matches with depth < {cfg.min_inliers}"
-        return res
+        return _rejected(res, f"{len(pairs)} matches with depth < {cfg.min_inliers}")
+    work.matches += len(pairs)
     uv = query.keypoints_uv[pairs[:, 0]].astype(np.float64)
     cv2.setRNGSeed(cfg.seed)
     ok_pnp, rvec, tvec, inliers = cv2.solvePnPRansac(
@@ -223,8 +227,8 @@ def verify(
     work.ransac_iterations += ransac_iterations(n_in / len(pairs), cfg.ransac_confidence, cfg.ransac_iterations)
     res.inliers = n_in
     if not ok_pnp or n_in < cfg.min_inliers:
-        res.reason = f"{n_in} PnP inliers < {cfg.min_inliers}"
-        return res
+        return _rejected(res, f"{n_in} PnP inliers < {cfg.min_inliers}")
+    work.pnp_inliers += n_in
     idx = inliers.ravel()
     rvec, tvec = cv2.solvePnPRefineLM(pts3[idx].astype(np.float64), uv[idx], query.intrinsics.matrix, None, rvec, tvec)
     rot, _ = cv2.Rodrigues(rvec)
@@ -237,6 +241,11 @@ def verify(
     )
     res.accepted = True
     res.reason = "ok"
+    return res
+
+
+def _rejected(res: LoopResult, reason: str) -> LoopResult:
+    res.reason = reason
     return res
 
 
@@ -255,16 +264,29 @@ class LoopDetector:
         allowed[query.entry] = False
         return allowed
 
-    def query(self, query: KeyframeRecord) -> LoopQuery:
+    def query(self, query: KeyframeRecord, stages: StageLog | None = None) -> LoopQuery:
+        """Candidates by BoW score, verified best first; `stages` gets the query's and the
+        verification's work and CPU time as two stages."""
         cfg = self.config
+        stages = stages if stages is not None else StageLog()
         out = LoopQuery()
-        out.work.bow_words = len(query.bow)
-        mask = self.candidate_mask(query)
-        if not mask.any():
+        with stages.stage(Stage.LOOP_QUERY) as run:
+            out.work.database_entries = len(self.keyframes)
+            out.work.bow_words = len(query.bow)
+            mask = self.candidate_mask(query)
+            found = self.bow_db.query(query.bow, allowed=mask) if mask.any() else None
+            if found is not None:
+                out.work.bow_postings = found.postings_visited
+                out.work.candidates_scored = len(found.entries)
+            run.add(
+                database_entries=out.work.database_entries,
+                candidates_allowed=int(mask.sum()),
+                bow_words=out.work.bow_words,
+                bow_postings=out.work.bow_postings,
+                candidates_scored=out.work.candidates_scored,
+            )
+        if found is None:
             return out
-        found = self.bow_db.query(query.bow, allowed=mask)
-        out.work.bow_postings = found.postings_visited
-        out.work.candidates_scored = len(found.entries)
         done_agents: set[int] = set()
         verified = 0
         for entry, score in zip(found.entries.tolist(), found.scores.tolist(), strict=True):
@@ -274,7 +296,17 @@ class LoopDetector:
             if cand.agent_id in done_agents:
                 continue
             verified += 1
-            res = verify(query, cand, cfg, score, out.work)
+            before = LoopQueryWork(**vars(out.work))
+            with stages.stage(Stage.LOOP_VERIFY) as run:
+                res = verify(query, cand, cfg, score, out.work)
+                run.add(
+                    query_descriptors=len(query.descriptors),
+                    candidate_descriptors=len(cand.descriptors),
+                    descriptor_pairs=out.work.descriptor_pairs - before.descriptor_pairs,
+                    matches=out.work.matches - before.matches,
+                    ransac_iterations=out.work.ransac_iterations - before.ransac_iterations,
+                    pnp_inliers=out.work.pnp_inliers - before.pnp_inliers,
+                )
             out.results.append(res)
             if res.accepted:
                 done_agents.add(cand.agent_id)

@@ -236,6 +236,20 @@ def _parse_prelude(data: bytes) -> tuple[int, Codec, DepthEncoding, int, int, in
     return version, CODEC_BY_ID[codec_id], DEPTH_BY_ID[depth_id], payload_len, raw_len, crc
 
 
+def with_agent_id(data: bytes, agent_id: int) -> bytes:
+    """The same packet as agent `agent_id` sent it (header field and CRC rewritten, payload untouched)."""
+    _parse_prelude(data)
+    fields = list(HEADER_STRUCT.unpack_from(data, PRELUDE_LEN))
+    if fields[0] == agent_id:
+        return data
+    fields[0] = agent_id
+    header = HEADER_STRUCT.pack(*fields)
+    payload = memoryview(data)[PRELUDE_LEN + HEADER_LEN :]
+    magic, version, flags, header_len, payload_len, raw_len, _ = PRELUDE_STRUCT.unpack_from(data, 0)
+    crc = zlib.crc32(payload, zlib.crc32(header))
+    return PRELUDE_STRUCT.pack(magic, version, flags, header_len, payload_len, raw_len, crc) + header + bytes(payload)
+
+
 def packet_info(data: bytes) -> PacketInfo:
     """Codec, depth encoding, raw and compressed size from a packet's prelude (no decoding)."""
     version, codec, depth_encoding, _, raw_len, _ = _parse_prelude(data)

@@ -2,16 +2,18 @@
 
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Protocol
+from typing import Annotated, Any, Protocol
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from simulator.config_types import (
     MAX_DURATION_S,
     MAX_RATE_HZ,
+    Count,
     DelayMs,
     Megabytes,
     NonNegativeMegabytes,
+    Probability,
     SpeedFactor,
     StrictModel,
     in_range,
@@ -30,6 +32,7 @@ from simulator.net.config import (  # noqa: F401  (re-exported)
 )
 from simulator.slam.backend_config import BackendConfig
 from simulator.slam.frontend_config import FrontendConfig
+from simulator.system.compute import Scheduling
 from simulator.world.config import WorldConfig
 
 
@@ -75,20 +78,58 @@ class MemoryConfig(StrictModel):
     budget_mb: Megabytes | None = None  # the edge's memory budget; None = unlimited
 
 
+class AckOrder(StrEnum):
+    """When the cloud acknowledges a keyframe."""
+
+    AFTER_INSERT = "after_insert"  # a server: decode + insert + ACK workers, ahead of the backend's work
+    AFTER_BACKEND = "after_backend"  # one thread per keyframe in arrival order (decode, insert, ACK,
+    # backend): an ACK waits for the backend work of every keyframe that arrived before it
+
+
 class CloudConfig(StrictModel):
-    """The cloud server: its cores run packet decoding in parallel and the backend one keyframe at a
-    time (the graph and maps are shared state)."""
+    """The cloud server. Its cores are shared by all agents' work: `ingest_workers` threads decode and
+    insert arriving keyframes and send the ACKs; one backend thread runs loop closure, the graph and
+    the maps one keyframe at a time (they are shared state). With `scheduling: priority` the ingest
+    threads get cores before the backend thread."""
 
     ack_delay_ms: DelayMs = 0.0  # link-only mode: time from arrival to ACK
     cores: Annotated[int, in_range(1, 100_000)] = 8
     speed: SpeedFactor = 1.0  # relative to the calibration host
+    ingest_workers: Annotated[int, in_range(1, 100_000)] = 2
+    ack_order: AckOrder = AckOrder.AFTER_INSERT
+    scheduling: Scheduling = Scheduling.PRIORITY
+
+
+class FramePolicy(StrEnum):
+    """What the camera does when the tracker's input queue is full (a ROS subscriber's queue)."""
+
+    DROP_OLDEST = "drop_oldest"  # the oldest waiting frame is skipped (a robot in real time)
+    DROP_NEWEST = "drop_newest"  # the arriving frame is skipped
+    BLOCK = "block"  # the camera waits (a recording played back): every frame is tracked, later
+
+
+class FrameQueueConfig(StrictModel):
+    size: Count | None = 1  # frames waiting for the tracker (besides the one it tracks); null = no limit
+    policy: FramePolicy = FramePolicy.DROP_OLDEST
+
+
+class TrackingFailureConfig(StrictModel):
+    """When an edge trajectory counts as failed (the paper's "Fail"): tracking lost over more than
+    `max_lost_share` of the run's time, or fewer than `min_keyframes` keyframes made."""
+
+    max_lost_share: Probability = 0.3
+    min_keyframes: Annotated[int, in_range(0, 10**9)] = 3
 
 
 class EdgeConfig(StrictModel):
-    """Each agent's onboard computer. In local mode the backend shares these cores with tracking."""
+    """Each agent's onboard computer. In local mode the backend shares these cores with tracking.
+    `speed` is relative to the calibration host: 0.5 does each piece of work in twice its time there."""
 
     cores: Annotated[int, in_range(1, 100_000)] = 2
     speed: SpeedFactor = 1.0  # relative to the calibration host (e.g. 0.3 for an embedded board)
+    scheduling: Scheduling = Scheduling.FAIR  # priority: tracking preempts encoding and the backend
+    frame_queue: FrameQueueConfig = Field(default_factory=FrameQueueConfig)
+    tracking_failure: TrackingFailureConfig = Field(default_factory=TrackingFailureConfig)
 
 
 class Mode(StrEnum):
@@ -96,9 +137,38 @@ class Mode(StrEnum):
     LOCAL = "local"  # the whole pipeline on the edge device (the paper's single-device baseline)
 
 
-class Timing(StrEnum):
-    MODEL = "model"  # deterministic: the calibrated cost model
-    MEASURED = "measured"  # the wall time the real code took (not reproducible run to run)
+class TimingConfig(StrictModel):
+    """How compute time is charged. `timing: model` (the default) or `timing: {model: PATH}`: the
+    calibrated cost model, deterministic (PATH: a calibration file, default the packaged one);
+    `timing: measured`: the CPU time the real code took here (not reproducible run to run)."""
+
+    model: Path | None = None
+    measured: bool = False
+
+    @model_validator(mode="before")
+    @classmethod
+    def _shorthand(cls, value: Any) -> Any:
+        if value == "model":
+            return {}
+        if value == "measured":
+            return {"measured": True}
+        if isinstance(value, str):
+            raise ValueError("must be model, measured or {model: PATH}")
+        return value
+
+    @model_validator(mode="after")
+    def _one_source(self) -> "TimingConfig":
+        if self.measured and self.model is not None:
+            raise ValueError("gives both measured and a model file")
+        return self
+
+
+class RobotReplayConfig(StrictModel):
+    """`agents` other than the number of `world.robots` (a load test): agent k drives robot (k mod R)'s
+    recording, its camera starting `stagger_s` x (k // R) later, so the copies of a robot pass each
+    place one after another."""
+
+    stagger_s: Annotated[float, in_range(0, MAX_DURATION_S, unit="s")] = 0.0
 
 
 class TumSourceConfig(StrictModel):
@@ -130,9 +200,9 @@ class SystemSpec(Protocol):
     agents: int
     source: SourceKind
     synthetic: SyntheticSourceConfig
+    robot_replay: RobotReplayConfig | None
     mode: Mode
-    timing: Timing
-    calibration: Path | None
+    timing: TimingConfig
     edge: EdgeConfig
     cloud: CloudConfig
     memory: MemoryConfig

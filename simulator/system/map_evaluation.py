@@ -77,7 +77,7 @@ def evaluate_maps(
         if gt is None or n == 0:
             continue
         stamps, poses = gt.timestamps_s, gt.camera_poses()
-        intr = s.world.camera_of(a).intrinsics()
+        intr = s.world.camera_of(a % len(s.world.robots)).intrinsics()  # replaying agents: their robot's
         half_fov = math.atan((intr.width / 2.0) / intr.fx)
         last_s = float(run.replays[a].timestamps_s[n - 1])
         poses = poses[stamps <= last_s + 1e-6][::OBSERVABLE_FRAME_STRIDE]
@@ -98,7 +98,7 @@ def evaluate_maps(
     for agent_run in run.agents:
         a = agent_run.agent
         backend = run.hosts[a].backend
-        frame = frames[0] if backend.agent_frame_anchored(a) else frames[a]  # the frame its grid is in
+        frame = frames[0] if backend.agent_frame_anchored(a) else frames[a % len(frames)]  # its grid's frame
         per_agent[a] = score(backend.agent_map(a), frame, [a] if a in seen else [])
     if run.local:
         return None, per_agent

@@ -14,6 +14,7 @@ from simulator.net.records import DropReason, InboxStats, KeyframeRecord, Record
 __all__ = [
     "FATE_NAMES",
     "AgentOutcome",
+    "ComputeSeries",
     "DropReason",
     "Fate",
     "InboxStats",
@@ -45,6 +46,15 @@ class LinkTrace:
     backlog_packets: list[int] = field(default_factory=list)
     off: list[bool] = field(default_factory=list)
     served_bytes: list[float] = field(default_factory=list)  # left the bottleneck by t_s
+
+
+@dataclass
+class ComputeSeries:
+    """When compute shaped a SLAM run: every frame an edge skipped (its tracker was busy), and every
+    change of the cloud backend's backlog (keyframes waiting for, or in, the backend thread)."""
+
+    frames_skipped: list[tuple[int, float, int]] = field(default_factory=list)  # (agent, t_s, frame)
+    cloud_backlog: list[tuple[float, int]] = field(default_factory=list)  # (t_s, keyframes)
 
 
 @dataclass(frozen=True)
@@ -83,6 +93,7 @@ class SimOutcome:
     status: RunStatus = RunStatus.COMPLETED
     failure_cause: str | None = None
     slam: dict[str, Any] = field(default_factory=dict)  # overall SLAM metrics (SLAM runs)
+    compute: ComputeSeries = field(default_factory=ComputeSeries)  # (SLAM runs)
 
     @property
     def n_agents(self) -> int:

@@ -1,13 +1,16 @@
 """What a SLAM run leaves: per-agent trajectory metrics (evo), TUM trajectories and ROS maps."""
 
 import logging
+from collections import Counter
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from simulator.slam.backend import LoopOutcome
 from simulator.slam.map_io import map_from_probability, write_map
 from simulator.slam.trajectory_eval import ape_rmse, collaborative_ape, combined_rmse, rpe_rmse, trajectory
+from simulator.system.edge_metrics import EdgeStatus, edge_agent_metrics, overall_edge_metrics
 from simulator.system.map_evaluation import evaluate_maps
 from simulator.world.sequences import open_sequence, sequence_groundtruth
 from simulator.world.tum import write_tum_trajectory
@@ -19,22 +22,23 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 
-def _stats_ms(seconds: list[float]) -> dict[str, float | None]:
-    if not seconds:
-        return {"median": None, "mean": None}
-    arr = np.asarray(seconds) * 1e3
-    return {"median": float(np.median(arr)), "mean": float(arr.mean())}
-
-
-def _median_or_none(values: list[float | None]) -> float | None:
-    present = [v for v in values if v is not None]
-    return float(np.median(present)) if present else None
+def loop_metrics(hosts: list[Any]) -> dict[str, int]:
+    """Loop counts, summed from the hosts' per-keyframe outcomes (`LoopOutcome`): the only count."""
+    total: Counter[LoopOutcome] = Counter()
+    for host in hosts:
+        total.update(host.loop_outcomes)
+    return {
+        "loops_intra": total[LoopOutcome.INTRA_ACCEPTED],
+        "loops_inter": total[LoopOutcome.INTER_ACCEPTED],
+        "loops_rejected": total[LoopOutcome.INTRA_REJECTED] + total[LoopOutcome.INTER_REJECTED],
+        "loops_inter_pending": total[LoopOutcome.INTER_PENDING],  # verified, waited for an anchor
+    }
 
 
 def edge_frame_counts(tracked: np.ndarray, frames_done: int) -> dict[str, int]:
     """Of the first `frames_done` frames (those the edge processed), how many got a tracked pose."""
     lost = int(np.count_nonzero(~tracked[:frames_done]))
-    return {"frames_processed_by_edge": frames_done, "frames_tracked_by_edge": frames_done - lost, "frames_lost": lost}
+    return {"frames_processed": frames_done, "frames_tracked_by_edge": frames_done - lost, "frames_lost": lost}
 
 
 def write_groundtruth(traj_dir: Path, agent: int, gt: "GroundTruth") -> None:
@@ -59,10 +63,10 @@ def write_outputs(
         traj_dir.mkdir(parents=True, exist_ok=True)
     for agent_run, directory in zip(run.agents, dirs, strict=True):
         a = agent_run.agent
-        replay = run.replays[a]
         host = run.hosts[a]
-        n = agent_run.frames_done
-        edge_t, edge_poses = replay.timestamps_s[:n], replay.poses[:n]
+        traj = agent_run.trajectory
+        edge_t = np.asarray(traj.timestamps_s, dtype=np.float64)
+        edge_poses = np.asarray(traj.poses, dtype=np.float64).reshape(-1, 4, 4)
         cloud = host.backend.optimized_poses(a)
         seqs = sorted(cloud)
         cloud_t = np.array([cloud[s][0] for s in seqs])
@@ -71,15 +75,11 @@ def write_outputs(
         gt = sequence_groundtruth(sequence)  # in its own frame: camera (TUM) or body (EuRoC)
         metrics: dict[str, Any] = {
             "camera_type": sequence.camera_type.value,
-            "frames": int(replay.n_frames),
-            **edge_frame_counts(replay.tracked, n),
+            **edge_agent_metrics(agent_run, run.scenario.edge.tracking_failure),
+            **edge_frame_counts(np.asarray(traj.tracked, dtype=bool), agent_run.frames_done),
             "keyframes_processed": int(host.processed[a]),
             "anchored_in_global_frame": host.backend.agent_frame_anchored(a),
-            "tracking_ms_median": _stats_ms(agent_run.tracking_s)["median"],
-            "tracking_ms_mean": _stats_ms(agent_run.tracking_s)["mean"],
-            "frame_latency_ms_median": _stats_ms(agent_run.frame_latency_s)["median"],
-            "frame_latency_ms_max": max(agent_run.frame_latency_s, default=0.0) * 1e3,
-            "runtime_s": max(agent_run.done_s or end_s, host.last_done_s.get(a, 0.0)),
+            "backend_done_s": host.last_done_s.get(a),
             "ape_rmse_edge_m": None,
             "rpe_rmse_edge_m": None,
             "ape_rmse_cloud_m": None,
@@ -88,8 +88,9 @@ def write_outputs(
         if gt is not None:
             reference = trajectory(gt.timestamps_s, gt.poses)
             edge_in_gt, cloud_in_gt = gt.estimate_in_frame(edge_poses), gt.estimate_in_frame(cloud_poses)
-            metrics["ape_rmse_edge_m"] = ape_rmse(reference, edge_t, edge_in_gt)
-            metrics["rpe_rmse_edge_m"] = rpe_rmse(reference, edge_t, edge_in_gt)
+            if metrics["edge_status"] == EdgeStatus.OK:
+                metrics["ape_rmse_edge_m"] = ape_rmse(reference, edge_t, edge_in_gt)
+                metrics["rpe_rmse_edge_m"] = rpe_rmse(reference, edge_t, edge_in_gt)
             if len(seqs) >= 3:
                 metrics["ape_rmse_cloud_m"] = ape_rmse(reference, cloud_t, cloud_in_gt)
                 metrics["rpe_rmse_cloud_m"] = rpe_rmse(reference, cloud_t, cloud_in_gt)
@@ -108,18 +109,16 @@ def write_outputs(
         "rpe_rmse_edge_m": combined_rmse([m["rpe_rmse_edge_m"] for m in agents.values()]),
         "ape_rmse_cloud_m": combined_rmse([m["ape_rmse_cloud_m"] for m in agents.values()]),
         "rpe_rmse_cloud_m": combined_rmse([m["rpe_rmse_cloud_m"] for m in agents.values()]),
-        "loops_intra": sum(h.loops["intra"] for h in hosts),
-        "loops_inter": sum(h.loops["inter"] for h in hosts),
-        "loops_rejected": sum(h.loops["intra_rejected"] + h.loops["inter_rejected"] for h in hosts),
+        **loop_metrics(hosts),
         "batch_optimizations": sum(h.batch_optimizations for h in hosts),
         "keyframes_processed": sum(m["keyframes_processed"] for m in agents.values()),
         "decode_errors": sum(h.decode_errors for h in hosts),
-        "tracking_ms_median": _median_or_none([m["tracking_ms_median"] for m in agents.values()]),
-        "tracking_ms_mean": _median_or_none([m["tracking_ms_mean"] for m in agents.values()]),
-        "runtime_s": max(m["runtime_s"] for m in agents.values()),
+        **overall_edge_metrics(run.agents, list(agents.values())),
     }
     extra["ape_rmse_collab_m"], collab_agents = _collaborative(collab, agents)
     extra["collab_agents"] = collab_agents
+    if not run.local:
+        extra.update(hosts[0].stats.metrics(end_s))
     if work_dir is not None:
         _write_maps(run, hosts, work_dir / "map")
     map_overall, map_agents = evaluate_maps(run, dirs, work_dir / "map" if work_dir is not None else None, base_dir)

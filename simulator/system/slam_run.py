@@ -1,6 +1,7 @@
 """The full system: edge agents and the backend as SimPy processes over the links, on rendered or
 real frames; or everything on the edge device (local single-device mode)."""
 
+import contextlib
 import logging
 import time
 from collections.abc import Generator
@@ -17,13 +18,14 @@ from simulator.slam.backend_config import BackendConfig
 from simulator.slam.frontend_config import FrontendConfig
 from simulator.slam.vocabulary import Vocabulary
 from simulator.system.cloud_server import BackendHost
-from simulator.system.compute import Processor
-from simulator.system.config import Mode, SourceKind, SystemSpec
+from simulator.system.compute import BACKEND_PRIORITY, Processor
+from simulator.system.config import CloudConfig, Mode, SourceKind, SystemSpec
 from simulator.system.cost_model import load_cost_model
 from simulator.system.edge_agent import EdgeAgent
 from simulator.system.fabric import EdgeMemory, NetworkFabric
-from simulator.system.outcome import RunStatus, SimOutcome
-from simulator.system.replay_cache import FrontendReplay, frontend_replays
+from simulator.system.frame_source import FrameSource
+from simulator.system.outcome import ComputeSeries, RunStatus, SimOutcome
+from simulator.system.replay_cache import FrontendReplay, frontend_replays, single_threaded_opencv
 from simulator.system.run_vocabulary import run_vocabulary
 from simulator.system.slam_outputs import write_outputs
 from simulator.system.spawn_frames import robot_geometry
@@ -34,7 +36,8 @@ log = logging.getLogger(__name__)
 MONITOR_INTERVAL_S = 0.5  # how often the end-of-run monitor looks at queues and the backend
 
 
-def sequence_dirs(scenario: SystemSpec, base_dir: Path | None) -> list[Path]:
+def recorded_sequences(scenario: SystemSpec, base_dir: Path | None) -> list[Path]:
+    """One sequence per robot of the world (rendered on first use) or per TUM sequence."""
     if scenario.tum is not None and scenario.source is SourceKind.TUM:
         return [Path(p) for p in scenario.tum.sequences]
     if scenario.euroc is not None and scenario.source is SourceKind.EUROC:
@@ -47,18 +50,37 @@ def sequence_dirs(scenario: SystemSpec, base_dir: Path | None) -> list[Path]:
     return [r.path for r in sorted(recorded, key=lambda r: r.agent_id)]
 
 
+def agent_sequences(scenario: SystemSpec, recorded: list[Path]) -> list[Path]:
+    """Each agent's sequence: its robot's, or with `robot_replay` robot (agent mod R)'s."""
+    return [recorded[agent % len(recorded)] for agent in range(scenario.agents)]
+
+
+def sequence_dirs(scenario: SystemSpec, base_dir: Path | None) -> list[Path]:
+    return agent_sequences(scenario, recorded_sequences(scenario, base_dir))
+
+
+def start_delay_s(scenario: SystemSpec, agent: int, robots: int) -> float:
+    """When an agent's camera starts: agents beyond the robots replay them `stagger_s` apart."""
+    if scenario.robot_replay is None or scenario.source != "world":
+        return 0.0
+    return scenario.robot_replay.stagger_s * (agent // robots)
+
+
 class SlamRun:
     def __init__(self, scenario: SystemSpec, replays: list[FrontendReplay], vocabulary: Vocabulary) -> None:
         self.scenario = scenario
         self.replays = replays
         self.env = env = simpy.Environment()
         s = scenario
-        cost = load_cost_model(s.calibration)
+        cost = load_cost_model(s.timing.model)
         n = len(replays)
         self.local = s.mode is Mode.LOCAL
         self.budget_bytes = int(s.memory.budget_mb * BYTES_PER_MB) if s.memory.budget_mb else None
         self.memories = {a: EdgeMemory(int(s.memory.base_mb * BYTES_PER_MB), 0) for a in range(n)}
-        self.edge_cpus = {a: Processor(env, s.edge.cores, s.edge.speed, f"edge/{a}") for a in range(n)}
+        self.edge_cpus = {
+            a: Processor(env, s.edge.cores, s.edge.speed, f"edge/{a}", s.edge.scheduling) for a in range(n)
+        }
+        self.sources = [FrameSource(replay, seeded_frontend_config(s)) for replay in replays]
         self.crash = env.event()
         self.failure_cause: str | None = None
         self.crashed_agent: int | None = None
@@ -71,15 +93,17 @@ class SlamRun:
                     cost,
                     s.timing,
                     component_rng(s.seed, "corrupt", a),
+                    CloudConfig(ingest_workers=1),  # the device's own pipeline: one insert thread
                     charge_decode=False,
                     on_processed=self._local_memory,
+                    ingest_priority=BACKEND_PRIORITY,
                 )
                 for a in range(n)
             }
             # one device: no link between tracking and backend, in either direction
             network = NetworkConfig(uplink=LinkConfig(), downlink=LinkConfig())
         else:
-            cloud_cpu = Processor(env, s.cloud.cores, s.cloud.speed, "cloud")
+            cloud_cpu = Processor(env, s.cloud.cores, s.cloud.speed, "cloud", s.cloud.scheduling)
             shared = BackendHost(
                 env,
                 CloudBackend(seeded_backend_config(s), vocabulary, robot_geometry(s)),
@@ -87,6 +111,7 @@ class SlamRun:
                 cost,
                 s.timing,
                 component_rng(s.seed, "corrupt"),
+                s.cloud,
             )
             self.hosts = {a: shared for a in range(n)}
             network = s.link
@@ -95,17 +120,19 @@ class SlamRun:
         self.agents = [
             EdgeAgent(
                 env,
-                replay,
+                source,
                 cost,
                 s.timing,
-                self.edge_cpus[replay.agent_id],
-                self.fabric.uploaders[replay.agent_id],
-                self.memories[replay.agent_id],
+                self.edge_cpus[source.agent_id],
+                self.fabric.uploaders[source.agent_id],
+                self.memories[source.agent_id],
                 self._memory_changed,
                 s.duration_s,
+                s.edge,
                 encode=not self.local,
+                start_s=start_delay_s(s, source.agent_id, len(s.world.robots) if s.world else n),
             )
-            for replay in replays
+            for source in self.sources
         ]
         env.process(self.fabric.sample_links(s.output.timeseries_interval_s))
 
@@ -139,7 +166,11 @@ class SlamRun:
     def run(self) -> float:
         env = self.env
         finished = env.process(self._finished())
-        env.run(until=simpy.AnyOf(env, [finished, self.crash]))
+        # measured timing: OpenCV on this thread only, so the CPU time charged holds all the work
+        with single_threaded_opencv() if self.scenario.timing.measured else contextlib.nullcontext():
+            env.run(until=simpy.AnyOf(env, [finished, self.crash]))
+        for source in self.sources:
+            source.finish()  # frames tracked live become a replay entry of their own
         return env.now
 
 
@@ -176,9 +207,10 @@ def run_slam_system(spec: SystemSpec, base_dir: Path | None = None, work_dir: Pa
     links (or on one device, `mode: local`). `base_dir`: where the scenes start; trajectories and maps
     go into `work_dir` if given."""
     started = time.perf_counter()
-    dirs = sequence_dirs(spec, base_dir)
+    recorded = recorded_sequences(spec, base_dir)
+    dirs = agent_sequences(spec, recorded)
     replays = frontend_replays(dirs, seeded_frontend_config(spec))
-    vocabulary = run_vocabulary(spec, dirs)
+    vocabulary = run_vocabulary(spec, recorded)  # every robot's frames, however many agents replay them
     run = SlamRun(spec, replays, vocabulary)
     end_s = run.run()
     agent_metrics, extra = write_outputs(run, dirs, work_dir, end_s, base_dir)
@@ -199,4 +231,9 @@ def run_slam_system(spec: SystemSpec, base_dir: Path | None = None, work_dir: Pa
         status=RunStatus.CRASHED if run.failure_cause else RunStatus.COMPLETED,
         failure_cause=run.failure_cause,
         slam=extra,
+        compute=ComputeSeries(
+            frames_skipped=sorted((a.agent, t, f) for a in run.agents for f, t in a.skipped),
+            cloud_backlog=[] if run.local else list(zip(run.hosts[0].stats.backlog_t_s, run.hosts[0].stats.backlog_n,
+                                                        strict=True)),
+        ),
     )

@@ -192,6 +192,9 @@ MODEL_CASES = [
         {"protocol": {"ack_timeout_ms": 5000, "max_timeout_ms": 1000}},
         r"protocol: max_timeout_ms \(1000.0\) must be >= ack_timeout_ms \(5000.0\)",
     ),
+    # system/config.py: how compute time is charged
+    ({"timing": "fast"}, r"timing must be model, measured or \{model: PATH\}, got 'fast'$"),
+    ({"timing": {"measured": True, "model": "x.json"}}, r"timing: gives both measured and a model file$"),
     # experiment/scenario.py: the name
     ({"name": " "}, r"name must be a non-empty name, got ' '$"),
     ({"name": "x" * 201}, r"name must be at most 200 characters \(it has 201\), got 'xxx"),

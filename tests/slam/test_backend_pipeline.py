@@ -1,12 +1,14 @@
 """The cloud backend end to end on real TUM frames: idempotent insertion, loops, anchoring, maps."""
 
+from collections import Counter
+
 import cv2
 import numpy as np
 import pytest
 from pydantic import ValidationError
 
 from simulator.errors import DataError
-from simulator.slam.backend import CloudBackend, RobotGeometry
+from simulator.slam.backend import CloudBackend, LoopOutcome, RobotGeometry
 from simulator.slam.backend_config import BackendConfig
 from simulator.slam.keyframe import Keyframe
 from simulator.slam.vocabulary import orb_descriptors, train_vocabulary
@@ -86,15 +88,22 @@ def _drift(i: int) -> np.ndarray:
     return t
 
 
-def test_single_agent_loop_corrects_drift_and_rebuilds_grid(frames, voc):
-    be = CloudBackend(BackendConfig(**CFG), voc)
+def _drifting_run(be: CloudBackend, frames) -> list:
+    """Agent 0's keyframes with a synthetic drift, processed in order: every report."""
     origin = frames[0][2]
     reports = []
     for i in sorted(frames):
         k = kf(frames, i, 0, origin)
         k.pose_world_cam = _drift(i) @ k.pose_world_cam
         reports.append(be.process(k))
-    assert be.loops_accepted["intra"] >= 1
+    return reports
+
+
+def test_single_agent_loop_corrects_drift_and_rebuilds_grid(frames, voc):
+    be = CloudBackend(BackendConfig(**CFG), voc)
+    origin = frames[0][2]
+    reports = _drifting_run(be, frames)
+    assert sum(r.intra_accepted for r in reports) >= 1
     with_loop = [r for r in reports if r.intra_accepted]
     assert all(r.work.batch_optimization for r in with_loop)
     assert any(r.work.keyframes_reintegrated > 1 for r in with_loop)  # loop-triggered reconstruction
@@ -151,7 +160,6 @@ def test_second_agent_is_anchored_by_inter_agent_loop(frames, voc):
             # unanchored agents stay out of the fused map
             assert len(be.fused_grid().prob) == len(be.fused_grid().prob)
     assert anchored_at is not None and be.agent_frame_anchored(1)
-    assert be.loops_accepted["inter"] >= 1
     # Agent 1's poses now live in agent 0's frame: compare with the ground truth seen from agent 0's origin.
     for n, (_, p) in be.optimized_poses(1).items():
         truth = np.linalg.inv(origin0) @ frames[a1[n]][2]
@@ -215,16 +223,19 @@ def test_agent_seen_first_is_anchored_when_agent0_finds_it(frames, voc):
 def test_same_input_same_result_and_memory_accounting(frames, voc):
     subset = [i for i in sorted(frames) if i <= 15 or i >= 87]
 
+    outcomes: dict[CloudBackend, Counter] = {}
+
     def run(store_images: bool) -> CloudBackend:
         be = CloudBackend(BackendConfig(**CFG, store_images=store_images), voc)
+        outcomes[be] = Counter()
         for i in subset:
             k = kf(frames, i, 0, frames[0][2])
             k.pose_world_cam = _drift(i) @ k.pose_world_cam
-            be.process(k)
+            outcomes[be].update(be.process(k).outcomes)
         return be
 
     a, b = run(False), run(False)
-    assert a.loops_accepted == b.loops_accepted and a.loops_accepted["intra"] >= 1
+    assert outcomes[a] == outcomes[b] and outcomes[a][LoopOutcome.INTRA_ACCEPTED] >= 1
     pa, pb = a.optimized_poses(0), b.optimized_poses(0)
     assert all(np.array_equal(pa[s][1], pb[s][1]) for s in pa)
     np.testing.assert_array_equal(a.fused_grid().prob, b.fused_grid().prob)
@@ -259,3 +270,39 @@ def test_known_initial_poses_anchor_every_agent_from_the_start(frames, voc):
     assert be.fused_agents() == [0, 1]
     fused = be.fused_grid()
     assert (fused.prob != -1).sum() >= be.agent_grid(1).observed.sum()
+def test_a_loop_between_two_unanchored_agents_waits_without_a_factor_or_a_batch(frames, voc):
+    # Agents 1 and 2 map the same frames (60..99), each in its own frame: their loops wait for an anchor.
+    be = CloudBackend(BackendConfig(**CFG), voc)
+    late = [i for i in sorted(frames) if i >= 60]
+    origin = frames[late[0]][2]
+    for n, i in enumerate(late):
+        be.process(kf(frames, i, 1, origin, seq=n))
+    pending, only_pending = [], 0
+    for n, i in enumerate(late):
+        factors = be.graph.n_factors
+        rep = be.process(kf(frames, i, 2, origin, seq=n))
+        if rep.outcomes[LoopOutcome.INTER_PENDING]:
+            pending.append(rep)
+            if not (rep.intra_accepted or rep.inter_accepted):
+                only_pending += 1
+                assert not rep.work.batch_optimization and "batch_optimization" not in rep.stages
+                assert be.graph.n_factors == factors + 1  # its odometry (or first-keyframe) factor only
+    assert only_pending and be.pending_inter_loops == sum(r.outcomes[LoopOutcome.INTER_PENDING] for r in pending)
+    assert not be.agent_frame_anchored(1) and not be.agent_frame_anchored(2)
+    # Agent 0 then anchors agent 1; the waiting loops enter the graph and anchor agent 2 through it.
+    applied = Counter()
+    for i in [i for i in sorted(frames) if i <= 30]:
+        applied.update(be.process(kf(frames, i, 0, frames[0][2])).outcomes)
+    assert be.agent_frame_anchored(1) and be.agent_frame_anchored(2) and be.pending_inter_loops == 0
+    assert applied[LoopOutcome.INTER_ACCEPTED] >= sum(r.outcomes[LoopOutcome.INTER_PENDING] for r in pending)
+
+
+def test_gnc_batches_report_no_sentinel_iterations_to_the_cost_model(frames, voc):
+    be = CloudBackend(BackendConfig(**CFG, robust_kernel="gnc"), voc)
+    reports = _drifting_run(be, frames)
+    batches = [r for r in reports if r.work.batch_optimization]
+    assert batches and all("batch_gnc" in r.stages and "batch_optimization" not in r.stages for r in batches)
+    for r in reports:
+        assert r.work.batch_iterations >= 0
+        for run in r.stages.values():
+            assert all(v >= 0 for v in run.work.values()) and run.work["calls"] >= 1 and run.cpu_s >= 0

@@ -64,24 +64,22 @@ def test_local_mode_crashes_out_of_memory_where_cloud_edge_completes(tmp_path):
 
 def test_local_mode_backend_takes_cores_from_tracking(tmp_path):
     """Table 1's mechanism: on one core, the local backend's jobs slow the frames they overlap."""
-    from simulator.system.cost_model import load_cost_model
+    from simulator.system.cost_model import TRACKING, load_cost_model, tracking_work
     from simulator.system.replay_cache import frontend_replay
     from simulator.system.slam_run import seeded_frontend_config
 
     scenario = load_scenario(TUM)
     replay = frontend_replay(scenario.tum.sequences[0], seeded_frontend_config(scenario), 0)
     cost = load_cost_model()
-    host_ms = [cost.tracking.seconds(replay.frame_work(i)) * 1e3 for i in range(replay.n_frames)]
-    speed = max(host_ms) / (1000 / 30 * 0.9)  # alone, every frame is tracked before the next one arrives
-    alone_mean = sum(host_ms) / len(host_ms) / speed
-    local = run_scenario(
-        load_scenario(TUM, overrides={"mode": "local", "edge.cores": 1, "edge.speed": speed}), out_dir=tmp_path / "l"
-    )
-    two_cores = run_scenario(
-        load_scenario(TUM, overrides={"mode": "local", "edge.cores": 2, "edge.speed": speed}), out_dir=tmp_path / "c"
-    )
-    assert local.metrics["agents"]["0"]["tracking_ms_mean"] > alone_mean + 1e-6  # overlapping jobs shared the core
-    assert two_cores.metrics["agents"]["0"]["tracking_ms_mean"] == pytest.approx(alone_mean)
+    host_s = [cost.seconds(TRACKING, tracking_work(replay.frame_work(i))) for i in range(replay.n_frames)]
+    speed = max(host_s) / (1 / 30 * 0.9)  # alone, every frame is tracked before the next one arrives
+    alone_mean = sum(host_s) / len(host_s) / speed
+    every_frame = {"mode": "local", "edge.speed": speed, "edge.frame_queue": {"policy": "block"}}
+    local = run_scenario(load_scenario(TUM, overrides={**every_frame, "edge.cores": 1}), out_dir=tmp_path / "l")
+    two_cores = run_scenario(load_scenario(TUM, overrides={**every_frame, "edge.cores": 2}), out_dir=tmp_path / "c")
+    assert local.metrics["agents"]["0"]["frames_processed"] == replay.n_frames
+    assert local.metrics["agents"]["0"]["tracking_time_mean_s"] > alone_mean + 1e-9  # jobs shared the core
+    assert two_cores.metrics["agents"]["0"]["tracking_time_mean_s"] == pytest.approx(alone_mean)
     # one device: no link delay in either direction, so a keyframe is acknowledged when it is inserted
     agent = local.metrics["agents"]["0"]
     assert agent["upload_latency_s"] == agent["insert_latency_s"] and agent["upload_latency_s"]["max"] is not None
