@@ -1,4 +1,4 @@
-"""Paper Tables 1, 4, 5 and 6 as Markdown and CSV, ours beside the paper's numbers.
+"""Paper Tables 4, 5 and 6 as Markdown and CSV, ours beside the paper's numbers (Tables 1-3: tables_runtime).
 
 Each table is a DataFrame with a `source` column (`ours` / `paper`); the Markdown shows ours first,
 then the paper's, with a note when our side has no results yet (e.g. link-only results carry no APE).
@@ -12,16 +12,6 @@ import pandas as pd
 
 from simulator.experiment.figures.common import FigureRef, Notes, SweepData, fmt, of_experiment
 
-# Table 1: runtime on TUM sequences, (dataset, mode, total runtime s, median tracking s, mean tracking s).
-PAPER_TABLE_1 = [
-    ("freiburg1_desk", "cloud", 23.9218, 0.0163, 0.0170), ("freiburg1_desk", "local", 43.8943, 0.0236, 0.0254),
-    ("freiburg1_desk2", "cloud", 25.7752, 0.0138, 0.0144), ("freiburg1_desk2", "local", 42.3488, 0.0226, 0.0234),
-    ("freiburg1_room", "cloud", 55.3761, 0.0139, 0.0154), ("freiburg1_room", "local", 151.327, 0.0197, 0.0208),
-    ("freiburg2_rpy", "cloud", 132.515, 0.0235, 0.0232), ("freiburg2_rpy", "local", 281.557, 0.0301, 0.0295),
-    ("freiburg2_xyz", "cloud", 145.695, 0.0148, 0.0154), ("freiburg2_xyz", "local", 230.095, 0.0217, 0.0231),
-    ("freiburg2_pioneer_slam3", "cloud", 135.001, 0.0130, 0.0162),
-    ("freiburg2_pioneer_slam3", "local", 192.120, 0.0260, 0.0238),
-]
 # Table 4: APE RMSE [m] on EuRoC Machine Hall, (method, MH01, MH02, MH03, overall); single agent each.
 PAPER_TABLE_4 = [
     ("CCM-SLAM", 0.061, 0.081, 0.048, 0.065), ("Swarm-SLAM", 0.145, 0.079, 0.170, 0.136),
@@ -41,7 +31,6 @@ PAPER_TABLE_5 = [
 ]
 # Table 6: (mode, maximum number of keyframes, status, failure cause).
 PAPER_TABLE_6 = [("local", 1067, "crashed", "out of memory"), ("cloud_edge", 2511, "completed", None)]
-RUNTIME_KEYS = ("runtime_s", "total_runtime_s")
 
 
 def markdown(frame: pd.DataFrame, digits: int = 3) -> str:
@@ -73,30 +62,6 @@ def _first(row: pd.Series, keys: tuple[str, ...]) -> Any:
         if (value := _value(row, key)) is not None:
             return value
     return None
-
-
-def table_1(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRef]:
-    ours = []
-    for sweep in of_experiment(sweeps, "runtime"):
-        for _, row in sweep.done.iterrows():
-            median, mean = _value(row, "tracking_ms_median"), _value(row, "tracking_ms_mean")
-            sequence = row["sequence"] if "sequence" in row and _value(row, "sequence") else row["scenario"]
-            ours.append(("ours", str(sequence), str(row.get("mode", row.get(sweep.x, "-"))),
-                         _first(row, RUNTIME_KEYS), None if median is None else median / 1000,
-                         None if mean is None else mean / 1000))
-    columns = ["source", "sequence", "mode", "total_runtime_s", "median_tracking_s", "mean_tracking_s"]
-    ours_frame = pd.DataFrame(ours, columns=columns)
-    paper = pd.DataFrame([("paper", *r) for r in PAPER_TABLE_1], columns=columns)
-    text = "# Table 1: runtime, edge (local) vs cloud\n\n## Ours\n\n"
-    if ours_frame.empty or ours_frame[columns[3:]].isna().all().all():
-        text += "_n/a: no runtime sweep results with tracking-time metrics yet (the SLAM system adds them)._\n"
-        notes.add("Table 1: no runtime results with tracking-time metrics; paper values only")
-    else:
-        text += markdown(ours_frame.drop(columns="source"), 4)
-    text += "\n## Paper (TUM sequences; cloud total runtime 44.6 % lower on average)\n\n"
-    text += markdown(paper.drop(columns="source"), 4)
-    md, _ = _write(pd.concat([ours_frame, paper], ignore_index=True), text, out, "table1_runtime")
-    return [FigureRef("table1", md, "Table 1: total runtime and tracking time per frame, local vs cloud-edge", "table")]
 
 
 def _scene_of(label: str) -> str:

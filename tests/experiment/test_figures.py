@@ -54,7 +54,8 @@ def link_results(tmp_path_factory):
 def test_link_only_results_draw_ratio_and_queue_panels_and_say_na_for_ape(link_results, tmp_path):
     refs = make_figures(link_results, out_dir=tmp_path)
     keys = [r.key for r in refs]
-    assert keys == ["fig8", "fig11", "queue_outage", "queue_stress", "table1", "table4", "table5", "table6"]
+    assert keys == ["fig8", "fig11", "queue_outage", "queue_stress", "table1", "table2", "table3", "table4", "table5",
+                    "table6"]
     for ref in refs:
         assert ref.path.exists() and ref.path.stat().st_size > (10_000 if ref.kind == "figure" else 100), ref
     readme = (tmp_path / "README.md").read_text()
@@ -134,11 +135,19 @@ def test_slam_shaped_results_fill_table5_table1_and_the_map_figures(tmp_path):
         ("basic_2agents", ape(0.03, 0.04)), ("basic_3agents", ape(0.02, 0.03, 0.04)),
         ("extended_2agents", ape(0.05, 0.06))], maps=True)
     fake_slam_sweep(tmp_path, "lc", "loop_closure", "loop_closure", [(False, {}), (True, {})], maps=True)
+    edge = lambda runtime, median, mean, skipped, status, ape: {  # noqa: E731
+        "sequence": "fr1_rpy_100", "agent0_total_runtime_s": runtime, "agent0_tracking_time_median_s": median,
+        "agent0_tracking_time_mean_s": mean, "agent0_frames_processed": 100 - skipped,
+        "agent0_frames_skipped": skipped, "agent0_edge_status": status, "agent0_ape_rmse_cloud_m": ape,
+        "agent0_ape_rmse_edge_m": ape, "agent0_rpe_rmse_cloud_m": ape / 10, "agent0_rpe_rmse_edge_m": ape / 10}
     fake_slam_sweep(tmp_path, "rt", "runtime", "mode", [
-        ("local", {"runtime_s": 12.5, "tracking_ms_median": 25.0, "tracking_ms_mean": 26.0}),
-        ("cloud_edge", {"runtime_s": 7.0, "tracking_ms_median": 15.0, "tracking_ms_mean": 16.0})])
+        ("local", {"frames": "block", **edge(12.5, 0.025, 0.026, 0, "ok", 0.02)}),
+        ("cloud_edge", {"frames": "block", **edge(7.0, 0.015, 0.016, 0, "ok", 0.02)}),
+        ("local", {"frames": "realtime", **edge(3.4, 0.025, 0.026, 40, "failed", 0.09)}),
+        ("cloud_edge", {"frames": "realtime", **edge(3.4, 0.015, 0.016, 0, "ok", 0.015)})])
     refs = make_figures(tmp_path)
-    assert [r.key for r in refs] == ["fig12", "fig4", "fig7", "table1", "table4", "table5", "table6"]
+    assert [r.key for r in refs] == ["fig12", "fig4", "fig7", "table1", "table2", "table3", "table4", "table5",
+                                     "table6"]
     table5 = (tmp_path / "tables/table5_ape.md").read_text()
     # collaborative per agent and overall (RMS of the agents), agents tied in, own-alignment overall, paper's
     assert "| basic | 2 | 0.040 | 0.050 | - | 0.045 | 2/2 | 0.035 | 0.025 |" in table5
@@ -147,8 +156,15 @@ def test_slam_shaped_results_fill_table5_table1_and_the_map_figures(tmp_path):
     assert "| Proposed | basic | 2 | 0.019 | 0.032 | - | 0.025 |" in table5
     assert "| CCM-SLAM | extended | 3 | - | - | - | - |" in table5
     table1 = (tmp_path / "tables/table1_runtime.md").read_text()
-    assert "| rt | local | 12.5000 | 0.0250 | 0.0260 |" in table1
+    assert "| fr1_rpy_100 | local | 12.5000 | 0.0250 | 0.0260 | 100 |" in table1  # the block points only
+    assert "| fr1_rpy_100 | cloud_edge | 7.0000 | 0.0150 | 0.0160 | 100 |" in table1
+    assert "3.4000" not in table1
     assert "| freiburg1_desk | cloud | 23.9218 | 0.0163 | 0.0170 |" in table1
+    table2 = (tmp_path / "tables/table2_ape.md").read_text()
+    # the real-time points: local failed (its tracking was lost), cloud-edge kept up
+    assert "| fr1_rpy_100 | 0.015 | 0.015 | 0 | Fail | Fail | 40 |" in table2.replace("0.0150", "0.015")
+    assert "| freiburg2_rpy | 0.081 | Fail |" in table2
+    assert "| freiburg1_desk | 0.027368 | 0.028778 |" in (tmp_path / "tables/table3_rpe.md").read_text()
     readme = (tmp_path / "README.md").read_text()
     assert ("Fig. 4: cloud-side fused occupancy map of the basic scene over the true obstacles (scenario_file = "
             "basic_2agents: coverage 95.0 %, occupied precision 0.90 / recall 0.97, ghost 2.0 %, 2/2 agents fused; "

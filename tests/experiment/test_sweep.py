@@ -94,9 +94,9 @@ def test_scenario_axis_takes_base_files(tmp_path):
 def test_every_shipped_sweep_expands_and_slam_sweeps_use_the_paper_grids():
     sources = {path.stem: {p.source for p in load_sweep(path).points} for path in sorted(SWEEPS.glob("*.yaml"))}
     assert all(v == {"synthetic"} for k, v in sources.items() if k.startswith("link_")), sources
-    assert all(v == {"world"} for k, v in sources.items()
-               if not k.startswith("link_") and k not in ("runtime", "stereo")), sources
-    assert sources["runtime"] == {"tum"}
+    not_world = ("runtime", "edge_speed", "stereo")  # the real TUM frames; stereo: EuRoC and rendered
+    assert all(v == {"world"} for k, v in sources.items() if not k.startswith("link_") and k not in not_world), sources
+    assert sources["runtime"] == sources["edge_speed"] == {"tum"}
     assert sources["stereo"] == {"euroc", "world"}  # Table 4: the real EuRoC clip and a rendered stereo robot
     import yaml
 

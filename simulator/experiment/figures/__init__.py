@@ -4,12 +4,15 @@ under `results_dir` allow, from results only, plus results/README.md indexing th
 import logging
 from pathlib import Path
 
+from simulator.experiment.figures.cloud_load import agents_load_figure
 from simulator.experiment.figures.common import FigureRef, Notes, SweepData, find_sweeps, has_values
+from simulator.experiment.figures.edge_speed import edge_speed_figure
 from simulator.experiment.figures.maps import figure_12, scene_maps
 from simulator.experiment.figures.network import figure_8, figure_9, figure_10, figure_11, our_knee_mbps
 from simulator.experiment.figures.queues import queue_figures
 from simulator.experiment.figures.tcp import figure_tcp_conditions, figure_tcp_mathis
-from simulator.experiment.tables import table_1, table_4, table_5, table_6
+from simulator.experiment.tables import table_4, table_5, table_6
+from simulator.experiment.tables_runtime import table_1, table_2, table_3
 from simulator.output_paths import RESULTS_INDEX_HEADER, RESULTS_INDEX_MARKER, check_results_root
 from simulator.system.outcome import RunStatus
 
@@ -17,8 +20,9 @@ log = logging.getLogger(__name__)
 
 __all__ = ["FigureRef", "make_figures", "write_index"]
 
-FIGURES = (figure_8, figure_9, figure_10, figure_11, figure_12, scene_maps, queue_figures, figure_tcp_conditions)
-TABLES = (table_1, table_4, table_5, table_6)
+FIGURES = (figure_8, figure_9, figure_10, figure_11, figure_12, scene_maps, queue_figures, figure_tcp_conditions,
+           edge_speed_figure, agents_load_figure)
+TABLES = (table_1, table_2, table_3, table_4, table_5, table_6)
 
 
 def make_figures(results_dir: Path, out_dir: Path | None = None) -> list[FigureRef]:

@@ -154,6 +154,21 @@ def na_panel(ax: Axes, title: str, note: str = LINK_ONLY_NOTE) -> None:
     ax.set_yticks([])
 
 
+def no_rows(rows: pd.DataFrame, notes: Notes, note: str) -> bool:
+    """True (and the note taken) when a figure has no rows to draw."""
+    if rows.empty:
+        notes.add(note)
+    return rows.empty
+
+
+def label_axes(ax: Axes, xlabel: str, ylabel: str, legend_size: float = 7) -> None:
+    """Axis labels, a light grid and the legend: every line panel's finish."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=legend_size)
+
+
 def new_figure(rows: int, cols: int, width: float = 5.0, height: float = 3.6) -> tuple[Figure, np.ndarray]:
     fig = Figure(figsize=(width * cols, height * rows), layout="constrained")
     FigureCanvasAgg(fig)
