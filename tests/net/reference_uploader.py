@@ -84,7 +84,14 @@ class ReferenceAgent:
     """One agent's edge (Q_t, window, timers, policy) and its instant cloud."""
 
     def __init__(
-        self, env: simpy.Environment, agent: int, protocol: Any, uplink: Link, downlink: Link, ack_delay_s: float
+        self,
+        env: simpy.Environment,
+        agent: int,
+        protocol: Any,
+        uplink: Link,
+        downlink: Link,
+        ack_delay_s: float,
+        service_s: float | None = None,
     ):
         self.env, self.agent, self.p = env, agent, protocol
         self.uplink, self.downlink, self.ack_delay_s = uplink, downlink, ack_delay_s
@@ -103,6 +110,8 @@ class ReferenceAgent:
         self.cloud = dict.fromkeys(CLOUD_COUNTERS, 0)
         self.inserted: set[int] = set()
         self.resend_pending = False
+        self.service_s = service_s  # None: an instant cloud (link-only); else each decode's time
+        self.server = simpy.Resource(env, 1) if service_s is not None else None
 
     # --- Q_t ----------------------------------------------------------------------------------
     def queue_bytes(self) -> int:
@@ -222,6 +231,12 @@ class ReferenceAgent:
         yield at(self.env, arrival_s, self.network_priority)
         cloud = self.cloud
         cloud["received"] += 1
+        if self.server is not None and (corrupted or kf.seq not in self.inserted):
+            # a slow cloud decodes every copy but a good one of a keyframe it has (re-ACKed at once),
+            # one at a time, in arrival order, `service_s` each
+            with self.server.request() as turn:
+                yield turn
+                yield self.env.timeout(self.service_s)
         if corrupted:
             cloud["malformed"] += 1
             return
@@ -302,8 +317,9 @@ class ReferenceOutcome:
     agents: dict[int, ReferenceAgent]
 
 
-def run_reference(s: Any, base_dir=None) -> ReferenceOutcome:
-    """A link-only scenario (experiment.scenario.Scenario, UDP transport) through the reference."""
+def run_reference(s: Any, base_dir=None, service_s: float | None = None) -> ReferenceOutcome:
+    """A link-only scenario (experiment.scenario.Scenario, UDP transport) through the reference;
+    `service_s`: the cloud takes this long to decode each copy, one at a time (None: instant)."""
     env = simpy.Environment()
     horizon_s = s.duration_s + s.drain_s
     cell = s.link.agents_per_cell
@@ -314,7 +330,8 @@ def run_reference(s: Any, base_dir=None) -> ReferenceOutcome:
         if name not in uplinks:
             uplinks[name] = Link(s.link.uplink, s.seed, name, horizon_s, base_dir)
         downlink = Link(s.link.downlink, s.seed, f"downlink/{a}", horizon_s, base_dir)
-        agents[a] = ReferenceAgent(env, a, s.protocol, uplinks[name], downlink, s.cloud.ack_delay_ms / 1000.0)
+        ack_delay_s = s.cloud.ack_delay_ms / 1000.0
+        agents[a] = ReferenceAgent(env, a, s.protocol, uplinks[name], downlink, ack_delay_s, service_s)
     for a, agent in agents.items():
         env.process(source(env, agent, s.synthetic, component_rng(s.seed, "source", a), s.duration_s))
 

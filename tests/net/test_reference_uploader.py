@@ -7,11 +7,16 @@ arithmetic, e.g. a deadline is `sent + timeout`, so any difference is a differen
 import dataclasses
 
 import pytest
+import simpy
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from simulator.net.config import TimeoutMode
 from simulator.net.link import Fate
+from simulator.net.wakeup import Wakeup
+from simulator.rng import component_rng
+from simulator.system.fabric import EdgeMemory, NetworkFabric
+from simulator.system.synthetic_source import SyntheticSource
 from tests.net.helpers import scenario, simulate
 from tests.net.reference_uploader import CLOUD_COUNTERS, run_reference
 from tests.net.test_deferred_work import RECORD_FIELDS as RECORD_FIELDS_OF_DEFERRED
@@ -52,13 +57,62 @@ def real_outcome(s):
     )
 
 
-def reference_outcome(s):
-    out = run_reference(s)
+class FifoCloud:
+    """A fake cloud (net.receiver.CloudIngest): it decodes one copy at a time, `service_s` each, in
+    arrival order, and rejects a corrupted one (as system.cloud_server.BackendHost does, in simulated time)."""
+
+    def __init__(self, env: simpy.Environment, service_s: float) -> None:
+        self.env, self.service_s, self.free_at_s = env, service_s, 0.0
+
+    def ingest(self, record, payload, corrupted, inbox) -> None:
+        self.free_at_s = max(self.env.now, self.free_at_s) + self.service_s
+        Wakeup(self.env, self.free_at_s, lambda _event: inbox.ingested(record, not corrupted), None)
+
+
+def real_outcome_with_a_slow_cloud(s, service_s):
+    """run_link_only's wiring, with a cloud that takes time (the uploader's system-mode path: no
+    reaction at send time, every copy handled at its arrival, ACKs after the ingest)."""
+    env = simpy.Environment()
+    horizon_s = s.duration_s + s.drain_s
+    fabric = NetworkFabric(
+        env,
+        s.agents,
+        s.link,
+        s.protocol,
+        s.seed,
+        horizon_s,
+        {a: EdgeMemory(0, 0) for a in range(s.agents)},
+        ingest={a: FifoCloud(env, service_s) for a in range(s.agents)},
+        ack_delay_s=s.cloud.ack_delay_ms / 1000.0,
+        run_reaches_s=s.duration_s,
+    )
+    for a, uploader in fabric.uploaders.items():
+        SyntheticSource(env, s.synthetic, uploader, component_rng(s.seed, "source", a), s.duration_s)
+    env.run(until=env.process(fabric.drained(s.duration_s, horizon_s)))
+    return summary(
+        env.now,
+        {
+            a: (
+                agent.records,
+                [(t, q, queue_bytes) for t, q, queue_bytes, _ in agent.queue_trace],
+                dataclasses.asdict(agent.uploader),
+                {k: getattr(agent.inbox, k) for k in CLOUD_COUNTERS},
+            )
+            for a, agent in fabric.agent_outcomes().items()
+        },
+    )
+
+
+def reference_outcome(s, service_s=None):
+    out = run_reference(s, service_s=service_s)
     return summary(out.end_s, {a: (k.records, k.trace, k.edge, k.cloud) for a, k in out.agents.items()})
 
 
-def assert_same(s):
-    real, reference = real_outcome(s), reference_outcome(s)
+def assert_same(s, service_s=None):
+    if service_s is None:
+        real, reference = real_outcome(s), reference_outcome(s)
+    else:
+        real, reference = real_outcome_with_a_slow_cloud(s, service_s), reference_outcome(s, service_s)
     for a, agent in real["agents"].items():
         ref = reference["agents"][a]
         for i, (mine, theirs) in enumerate(zip(agent["records"], ref["records"], strict=False)):
@@ -90,6 +144,13 @@ def protocol_scenarios(draw):
 @given(protocol_scenarios())
 def test_real_uploader_matches_the_naive_reference(s):
     assert_same(s)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(protocol_scenarios(), st.sampled_from([0.002, 0.05, 0.3]))
+def test_with_a_slow_cloud_the_real_uploader_matches_the_reference(s, service_s):
+    """The system-mode path (net.receiver.CloudIngest): copies decoded one at a time, ACKed after."""
+    assert_same(s, service_s)
 
 
 @pytest.mark.parametrize("policy", ["block", "drop_oldest", "drop_newest"])
