@@ -90,10 +90,10 @@ class DeferredArrivals:
         """`own_time`: the copy must be handled at its time even while quiet (the cloud is not
         instant, or the producer's next call comes too late for its timer)."""
         heappush(self.heap, (at_s, next(self._order), record, corrupted, record.payload, attempt, deadline_s))
-        if not self._quiet():
-            self._wake_at(at_s)
-        elif own_time:
+        if own_time:  # its own wake-up: a shared one (_wake_at) is not renewed if the uploader turns quiet
             Wakeup(self._env, at_s, self._woken, None, self._priority)
+        elif not self._quiet():
+            self._wake_at(at_s)
 
     def wake_if_needed(self) -> None:
         """Call when the uploader may have stopped being quiet: the earliest arrival gets its wake-up."""

@@ -153,6 +153,33 @@ def test_with_a_slow_cloud_the_real_uploader_matches_the_reference(s, service_s)
     assert_same(s, service_s)
 
 
+def test_a_copy_for_a_slow_cloud_is_handled_at_its_arrival_even_if_the_uploader_turns_quiet():
+    """Regression (found by the comparison above): a copy that must reach a slow cloud at its own time
+    (`DeferredArrivals.add_copy(own_time=True)`) shared one wake-up, which was not renewed once the
+    producer's promise made the uploader quiet; the copy then waited for the next timer or call, so
+    the cloud started decoding keyframe 6 of agent 1 at 2.6456 s instead of its arrival at 2.5263 s."""
+    s = scenario(
+        seed=276,
+        duration_s=3.0,
+        drain_s=0.0,
+        agents=2,
+        synthetic={"arrival": "poisson", "rate_hz": 4.0, "mean_size_mb": 0.578125},
+        link={"uplink": {"bandwidth_mbps": 21.0, "queue": {"bytes": 2_000_000}}, "downlink": {"delay_ms": 0.0}},
+        protocol={
+            "ack_timeout_ms": 480.0,
+            "backoff_factor": 1.5,
+            "max_timeout_ms": 1920.0,
+            "budget_mb": 2.5,
+            "policy": "block",
+        },
+        output={"timeseries_interval_s": 2.0},
+    )
+    real = assert_same(s, service_s=0.3)
+    keyframe_6 = real["agents"][1]["records"][6]
+    assert keyframe_6[3] == [1.4441325590689271, 1.924132559068927, 2.644132559068927]  # resent at its deadline
+    assert keyframe_6[8] == 2.526275416211784 + 0.3  # inserted one decode after its copy arrived
+
+
 @pytest.mark.parametrize("policy", ["block", "drop_oldest", "drop_newest"])
 def test_a_busy_lossy_fleet_matches_the_reference(policy):
     """Beyond the random small cases: 3 agents on one lossy, jittery, rate-limited cell with an
