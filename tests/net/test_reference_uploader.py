@@ -41,10 +41,10 @@ def summary(end_s, agents):
     }
 
 
-def real_outcome(s):
-    out = simulate(s)
+def real_summary(end_s, agents):
+    """`agents`: the real run's AgentOutcome per agent."""
     return summary(
-        out.end_s,
+        end_s,
         {
             a: (
                 agent.records,
@@ -52,9 +52,14 @@ def real_outcome(s):
                 dataclasses.asdict(agent.uploader),
                 {k: getattr(agent.inbox, k) for k in CLOUD_COUNTERS},
             )
-            for a, agent in out.agents.items()
+            for a, agent in agents.items()
         },
     )
+
+
+def real_outcome(s):
+    out = simulate(s)
+    return real_summary(out.end_s, out.agents)
 
 
 class FifoCloud:
@@ -89,18 +94,7 @@ def real_outcome_with_a_slow_cloud(s, service_s):
     for a, uploader in fabric.uploaders.items():
         SyntheticSource(env, s.synthetic, uploader, component_rng(s.seed, "source", a), s.duration_s)
     env.run(until=env.process(fabric.drained(s.duration_s, horizon_s)))
-    return summary(
-        env.now,
-        {
-            a: (
-                agent.records,
-                [(t, q, queue_bytes) for t, q, queue_bytes, _ in agent.queue_trace],
-                dataclasses.asdict(agent.uploader),
-                {k: getattr(agent.inbox, k) for k in CLOUD_COUNTERS},
-            )
-            for a, agent in fabric.agent_outcomes().items()
-        },
-    )
+    return real_summary(env.now, fabric.agent_outcomes())
 
 
 def reference_outcome(s, service_s=None):
