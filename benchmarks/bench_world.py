@@ -85,7 +85,7 @@ def test_bench_record_basic_2agents(temp_cache):
     request = load_world_request(SCENARIO)
     children0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     w0, c0 = time.perf_counter(), time.process_time()
-    duration_s = 120.0  # the figure: 2 agents x 120 s at 10 Hz = 2,400 frames (the scenario runs 60 s)
+    duration_s = 120.0  # the figure: 2 agents x 120 s at 10 Hz = 2,400 frames (the scenario runs 150 s)
     recorded = record_world(request.world, duration_s, request.seed, progress=True, processes=2)
     wall = time.perf_counter() - w0
     parent_cpu = time.process_time() - c0

@@ -1,12 +1,14 @@
 # Two agents in the basic 15 m x 15 m indoor scene (paper section 4.4, first experiment): what
-# `make run` shows. Both drive the corridor ring counter-clockwise; agent 1 starts 5 m behind
-# agent 0's start, so from about 20 s on it sees the places agent 0 saw ~18 s earlier (inter-agent
-# loop closures tie its map into agent 0's frame, and the maps fuse). Unconstrained network:
-# the paper's measured 0.25 ms uplink and 0.06 ms ACK delay through one 100 Mbit/s relay.
+# `make run` shows. Agent 0 drives one full lap of the corridor ring counter-clockwise (135 s) and
+# re-enters its first corridor; agent 1 starts 5 m behind it, follows it east along the south
+# corridor (from about 20 s it sees what agent 0 saw 15-20 s earlier: inter-agent loops tie its map
+# into agent 0's frame), crosses the central room northwards and comes back down the west corridor
+# (its loop takes 110 s). Together they see the ring and the room. Unconstrained network: the
+# paper's measured 0.25 ms uplink and 0.06 ms ACK delay through one 100 Mbit/s relay.
 name: basic_2agents
 seed: 1
 source: world
-duration_s: 60.0
+duration_s: 150.0
 drain_s: 30.0
 world:
   scene: basic
@@ -19,7 +21,7 @@ world:
       speed_mps: 0.35
       turn_rate_dps: 30.0
     - name: follower
-      waypoints_m: [[-5.25, 0.0], [-5.25, -5.25], [5.25, -5.25], [5.25, 5.25], [-5.25, 5.25], [-5.25, 0.0]]
+      waypoints_m: [[-5.25, 0.0], [-5.25, -5.25], [0.0, -5.25], [0.0, 5.25], [-5.25, 5.25], [-5.25, 0.0]]
       speed_mps: 0.35
       turn_rate_dps: 30.0
 link:

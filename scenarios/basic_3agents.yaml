@@ -1,7 +1,10 @@
-# Three agents in the basic 15 m x 15 m indoor scene: the two loops of basic_2agents plus an agent
-# circling the whole corridor ring (it shares the west corridor heading south with agent 0).
+# Three agents in the basic 15 m x 15 m indoor scene: basic_2agents' two robots (same paths, same
+# frames) plus agent 2, which starts in the south corridor 5.25 m ahead of agent 0, loops the east
+# half of the ring counter-clockwise (agent 0 follows it up the east corridor: inter-agent loops
+# from about 15 s) and crosses the central room southwards, the side agent 1 never sees it from
+# (its loop takes 105 s).
 name: basic_3agents
-duration_s: 120.0
+duration_s: 150.0
 seed: 1
 source: world
 drain_s: 30.0
@@ -11,17 +14,17 @@ world:
   depth_noise: {enabled: true, k_per_m: 0.0014}
   rgb_noise: {enabled: false}
   robots:
-    - name: west
-      waypoints_m: [[-5.25, -5.25], [0.0, -5.25], [0.0, 5.25], [-5.25, 5.25], [-5.25, -5.25]]
+    - name: lead
+      waypoints_m: [[-5.25, -5.25], [5.25, -5.25], [5.25, 5.25], [-5.25, 5.25], [-5.25, -5.25]]
+      speed_mps: 0.35
+      turn_rate_dps: 30.0
+    - name: follower
+      waypoints_m: [[-5.25, 0.0], [-5.25, -5.25], [0.0, -5.25], [0.0, 5.25], [-5.25, 5.25], [-5.25, 0.0]]
       speed_mps: 0.35
       turn_rate_dps: 30.0
     - name: east
-      waypoints_m: [[5.25, 5.25], [5.25, -5.25], [0.0, -5.25], [0.0, 5.25], [5.25, 5.25]]
+      waypoints_m: [[0.0, -5.25], [5.25, -5.25], [5.25, 5.25], [0.0, 5.25], [0.0, -5.25]]
       speed_mps: 0.35
-      turn_rate_dps: 30.0
-    - name: ring
-      waypoints_m: [[-5.25, 5.25], [-5.25, -5.25], [5.25, -5.25], [5.25, 5.25], [-5.25, 5.25]]
-      speed_mps: 0.4
       turn_rate_dps: 30.0
 link:
   uplink: {bandwidth_mbps: 100, delay_ms: 0.25}

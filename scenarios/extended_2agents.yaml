@@ -1,8 +1,10 @@
-# Two agents in the extended 25 m x 52 m indoor scene (paper section 4.4, scaled-up experiment).
-# Agent 0 loops around the southern block, agent 1 around the northern block; both cross the central
-# hall westwards along y = 0 (shared views), and each revisits its start.
+# Two agents in the extended 25 m x 52 m indoor scene (paper section 4.4, scaled-up experiment), one
+# full pass: agent 0 loops around the southern block, agent 1 around the northern block (195 s and
+# 200 s). Agent 0 starts at the east end of the central hall heading west; agent 1 comes down the
+# east corridor and follows it along the hall about 23 s later (inter-agent loops from about 25 s),
+# then each drives its block's far corridors and comes back to its start (intra-agent loops).
 name: extended_2agents
-duration_s: 120.0
+duration_s: 210.0
 seed: 1
 source: world
 drain_s: 30.0
@@ -13,11 +15,11 @@ world:
   rgb_noise: {enabled: false}
   robots:
     - name: south
-      waypoints_m: [[-9.25, -22.0], [9.25, -22.0], [9.25, 0.0], [-9.25, 0.0], [-9.25, -22.0]]
+      waypoints_m: [[9.25, 0.0], [-9.25, 0.0], [-9.25, -22.0], [9.25, -22.0], [9.25, 0.0]]
       speed_mps: 0.45
       turn_rate_dps: 30.0
     - name: north
-      waypoints_m: [[9.25, 22.0], [9.25, 0.0], [-9.25, 0.0], [-9.25, 22.0], [9.25, 22.0]]
+      waypoints_m: [[9.25, 9.0], [9.25, 0.0], [-9.25, 0.0], [-9.25, 22.0], [9.25, 22.0], [9.25, 9.0]]
       speed_mps: 0.45
       turn_rate_dps: 30.0
 link:
@@ -29,4 +31,4 @@ edge: {cores: 2, speed: 1.0}
 cloud: {cores: 8, speed: 1.0}
 memory: {base_mb: 120}
 frontend: {kf_translation_m: 0.16}  # ~1.9 keyframes/s at 0.35 m/s, the paper's baseline rate
-backend: {max_range_m: 5.0, z_min_m: 0.15}  # long corridors: far floor points (depth sigma ~ z^2) stay below the band
+backend: {max_range_m: 8.0, z_min_m: 0.1}  # the sensor's range: the wide corridors' side walls are 3.3-4 m to the side

@@ -1,8 +1,9 @@
-# Three agents in the extended 25 m x 52 m indoor scene: the two block loops of extended_2agents plus
-# an agent circling the perimeter corridors counter-clockwise: it drives the south corridor and the
-# southern halves of the east and west corridors the way agent 0 does, agent 1's corridors the other way.
+# Three agents in the extended 25 m x 52 m indoor scene: extended_2agents' two block loops (same paths,
+# same frames) plus agent 2, which follows them into the hall, turns south through the southern
+# block's rooms (in by the north door, out by the west door), drives up the west corridor behind
+# agent 1 and crosses the northern block's rooms west to east: the rooms neither of the others sees.
 name: extended_3agents
-duration_s: 120.0
+duration_s: 210.0
 seed: 1
 source: world
 drain_s: 30.0
@@ -13,15 +14,16 @@ world:
   rgb_noise: {enabled: false}
   robots:
     - name: south
-      waypoints_m: [[-9.25, -22.0], [9.25, -22.0], [9.25, 0.0], [-9.25, 0.0], [-9.25, -22.0]]
+      waypoints_m: [[9.25, 0.0], [-9.25, 0.0], [-9.25, -22.0], [9.25, -22.0], [9.25, 0.0]]
       speed_mps: 0.45
       turn_rate_dps: 30.0
     - name: north
-      waypoints_m: [[9.25, 22.0], [9.25, 0.0], [-9.25, 0.0], [-9.25, 22.0], [9.25, 22.0]]
+      waypoints_m: [[9.25, 9.0], [9.25, 0.0], [-9.25, 0.0], [-9.25, 22.0], [9.25, 22.0], [9.25, 9.0]]
       speed_mps: 0.45
       turn_rate_dps: 30.0
-    - name: perimeter
-      waypoints_m: [[9.25, -12.0], [9.25, 22.0], [-9.25, 22.0], [-9.25, -22.0], [9.25, -22.0], [9.25, -12.0]]
+    - name: rooms
+      waypoints_m: [[9.25, -5.0], [9.25, 0.0], [0.0, 0.0], [0.0, -11.0], [-4.0, -11.0], [-4.0, -13.0], [-9.25, -13.0],
+                    [-9.25, 13.0], [-4.0, 13.0], [-4.0, 11.0], [4.0, 11.0], [4.0, 13.0], [9.25, 13.0], [9.25, -5.0]]
       speed_mps: 0.5
       turn_rate_dps: 30.0
 link:
@@ -33,4 +35,4 @@ edge: {cores: 2, speed: 1.0}
 cloud: {cores: 8, speed: 1.0}
 memory: {base_mb: 120}
 frontend: {kf_translation_m: 0.16}  # ~1.9 keyframes/s at 0.35 m/s, the paper's baseline rate
-backend: {max_range_m: 5.0, z_min_m: 0.15}  # long corridors: far floor points (depth sigma ~ z^2) stay below the band
+backend: {max_range_m: 8.0, z_min_m: 0.1}  # the sensor's range: the wide corridors' side walls are 3.3-4 m to the side

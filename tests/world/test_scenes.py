@@ -84,3 +84,32 @@ def test_textures_have_corners_for_orb():
     orb = cv2.ORB_create(nfeatures=500)
     keypoints = orb.detect(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), None)
     assert len(keypoints) > 200
+
+
+def _laps(name: str) -> list[int]:
+    from simulator.world.robot import simulate
+
+    request = load_world_request(PROJECT_ROOT / "scenarios" / f"{name}.yaml")
+    rate = request.world.camera.rate_hz
+    return [simulate(r, round(request.duration_s * rate), rate).laps for r in request.world.robots]
+
+
+@pytest.mark.parametrize("name", ["basic_2agents", "basic_3agents", "extended_2agents"])
+def test_every_robot_completes_its_route_within_the_scenario(name):
+    # basic: a lap of the ring (or of its half and the room) each; extended: a pass around each block
+    assert all(laps >= 1 for laps in _laps(name))
+
+
+def test_extended_3agents_adds_a_route_through_the_rooms_and_shares_the_block_loops():
+    two = load_world_request(PROJECT_ROOT / "scenarios/extended_2agents.yaml")
+    three = load_world_request(PROJECT_ROOT / "scenarios/extended_3agents.yaml")
+    assert three.world.robots[:2] == two.world.robots and three.duration_s == two.duration_s  # frames shared
+    assert _laps("extended_3agents")[:2] == [1, 1]
+    from simulator.world.robot import simulate
+
+    rooms = three.world.robots[2]
+    path = simulate(rooms, round(three.duration_s * 10), 10.0).xy_yaw[:, :2]
+    # it drives through both blocks' rooms (x in [-6, 6], y in [-18, -8] and [8, 18]) within the run
+    for y0, y1 in ((-18.0, -8.0), (8.0, 18.0)):
+        inside = (np.abs(path[:, 0]) < 5.5) & (path[:, 1] > y0) & (path[:, 1] < y1)
+        assert inside.sum() > 100
