@@ -15,6 +15,8 @@ set:
   robot_replay: {stagger_s: 4}
   link.agents_per_cell: null
   backend.reconstruct_after_loop: false
+# (24 agents belong on this axis for the paper's question; each such point costs 25 min or more of CPU
+# here, so `make figures` stops at 12, past the knee at about 6 agents: add 24 for a longer run.)
 axes:
-  agents: [1, 2, 3, 6, 12, 24]
+  agents: [1, 2, 3, 6, 12]
   cloud.cores: [2, 8]
