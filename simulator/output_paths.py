@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from simulator.errors import SlamsimError
+from simulator.partial_folders import temporary_prefix
 
 # run.json keys that every slamsim run folder has (run_folder.run_record)
 RUN_RECORD_KEYS = frozenset({"scenario", "status", "seed", "config_hash", "code_digest", "metrics"})
@@ -180,6 +181,8 @@ class FileCheck:
         return data is not None and self.required_keys <= data.keys()
 
 
+SWEEP_LOCK_FILE = "sweep.lock"  # held while a sweep writes into its folder (experiment/store.py)
+
 # sweep.json keys (Sweep.describe)
 SWEEP_DESCRIPTION_KEYS = frozenset({"name", "experiment", "axes", "points"})
 
@@ -194,11 +197,11 @@ def _holds_only_a_sweeps_first_files(path: Path) -> bool:
     for entry in entries:
         if entry.is_symlink() or not entry.is_file():
             return False
-        if entry.name == "sweep.lock":
+        if entry.name == SWEEP_LOCK_FILE:
             text = entry.read_text(errors="replace").strip()
             if text and not text.isdigit():
                 return False
-        elif not entry.name.startswith(".sweep.json.tmp-"):
+        elif not entry.name.startswith(temporary_prefix("sweep.json", "tmp")):
             return False
     return True
 

@@ -31,9 +31,14 @@ def _host() -> str:
     return socket.gethostname().replace("-", "_").replace(".", "_") or "host"
 
 
+def temporary_prefix(final_name: str, kind: str = "partial") -> str:
+    """What the name of every temporary of `final_name` starts with (any host, any process)."""
+    return f".{final_name}.{kind}-"
+
+
 def temporary_sibling(final: Path, kind: str = "partial") -> Path:
     """`.<name>.<kind>-<host>-<pid>` beside `final`."""
-    return final.with_name(f".{final.name}.{kind}-{_host()}-{os.getpid()}")
+    return final.with_name(f"{temporary_prefix(final.name, kind)}{_host()}-{os.getpid()}")
 
 
 def _claim_of(folder: Path) -> Path:

@@ -26,13 +26,13 @@ from typing import Any
 from simulator.code_digest import simulator_code_digest
 from simulator.errors import SlamsimError
 from simulator.experiment.sweep import SweepPoint
+from simulator.output_paths import SWEEP_LOCK_FILE
 from simulator.partial_folders import remove_stale_files, remove_stale_partials, temporary_sibling
 from simulator.paths import results_dir
 from simulator.system.cost_model import calibration_identity
 from simulator.system.outcome import RunStatus
 
 DONE_STATUSES = (RunStatus.COMPLETED, RunStatus.CRASHED)
-LOCK_FILE = "sweep.lock"
 log = logging.getLogger(__name__)
 
 
@@ -111,7 +111,7 @@ class SweepStore:
     def exclusive(self) -> Iterator[None]:
         """Hold the sweep folder's lock (`sweep.lock`, flock): a second sweep into the same folder
         is refused with one line instead of racing the first for the same point folders."""
-        path = self.root / LOCK_FILE
+        path = self.root / SWEEP_LOCK_FILE
         try:
             handle = path.open("a+")
         except IsADirectoryError:

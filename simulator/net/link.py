@@ -138,10 +138,8 @@ class Link:
             entry = queue.popleft()
             self._queued_packets -= entry[2]
             if entry[1] > sender_now_bytes:
-                later = self._served_later
-                while later and later[0][1] <= sender_now_bytes:
-                    later.popleft()  # (bounded without readings: served at the sender's now)
-                later.append(entry)
+                self._forget_served_later(sender_now_bytes)  # (bounded without readings)
+                self._served_later.append(entry)
         if not queue:
             return 0
         start, end, packets = queue[0]
@@ -155,12 +153,16 @@ class Link:
         last = size - (packets - 1) * self.mtu
         return 1 if left <= last else 1 + math.ceil((left - last) / self.mtu)
 
+    def _forget_served_later(self, served_bytes: float) -> None:
+        """Drop the kept messages served by `served_bytes` (readings and sends only move forward)."""
+        later = self._served_later
+        while later and later[0][1] <= served_bytes:
+            later.popleft()
+
     def _keep_served_later(self, sender_now_bytes: float) -> None:
         """Before a jittered join clears the queue: keep what is still in service at the sender's now."""
-        later = self._served_later
-        while later and later[0][1] <= sender_now_bytes:
-            later.popleft()
-        later.extend(entry for entry in self._queue if entry[1] > sender_now_bytes)
+        self._forget_served_later(sender_now_bytes)
+        self._served_later.extend(entry for entry in self._queue if entry[1] > sender_now_bytes)
 
     def _unserved(self, now: float) -> tuple[float, int]:
         """(bytes, packets) admitted but not served by `now`, without changing the queue state for
@@ -173,8 +175,7 @@ class Link:
         if not self._queue and not later:
             return 0.0, 0
         served_now = self.curve.bytes_by(now)
-        while later and later[0][1] <= served_now:
-            later.popleft()
+        self._forget_served_later(served_now)
         self._drain(self.curve.bytes_by(min(now, self._joined_s)))  # only what every later check drops too
         unserved_bytes, packets = 0.0, 0
         for start, end, n in itertools.chain(later, self._queue):

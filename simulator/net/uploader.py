@@ -21,6 +21,7 @@ Reading state (`queue`, `in_flight`, `m_edge_bytes`) never changes it: call `syn
 what the network has brought by now.
 """
 
+import abc
 import heapq
 import math
 from collections.abc import Mapping
@@ -50,7 +51,7 @@ if TYPE_CHECKING:
 _TIMEOUT_STEPS = 64  # backed-off timeouts precomputed per attempt (beyond: the last)
 
 
-class EdgeUploader:
+class EdgeUploader(abc.ABC):
     """One agent's Q_t and its sending. Build the class of its policy (`uploader_class`).
 
     Every change of Q_t appends `(t_s, q, queue_bytes, fixed_bytes)` to `trace`, where
@@ -194,10 +195,10 @@ class EdgeUploader:
             self._pump()
         return ACCEPTED
 
+    @abc.abstractmethod
     def _when_full(self, seq: int, size_bytes: int, created_s: float, payload: object) -> Offer | None:
         """The queue policy's hook: Q_t cannot take the keyframe (which would fit an empty Q_t).
         Return the offer's outcome, or None once room has been made for it."""
-        raise NotImplementedError
 
     def refuse(self, seq: int, size_bytes: int, created_s: float, reason: DropReason) -> None:
         """Count a keyframe the producer could not hold (system mode under the block policy)."""

@@ -110,12 +110,18 @@ def test_cli_refuses_with_one_line_and_force_replaces(tmp_path, capsys):
     assert main(["run", str(BASELINE), "--out", str(run_dir), "--force"]) == 0
 
 
-def test_sweep_refuses_a_foreign_folder(tmp_path):
+def tiny_sweep(tmp_path: Path) -> Path:
+    """A one-point link-only sweep of 2 s."""
     sweep_file = tmp_path / "s.yaml"
     sweep_file.write_text(
         f"name: tiny\nbase: {BASELINE}\nset: {{duration_s: 2, drain_s: 1}}\n"
         "axes: {link.uplink.bandwidth_mbps: [100]}\n"
     )
+    return sweep_file
+
+
+def test_sweep_refuses_a_foreign_folder(tmp_path):
+    sweep_file = tiny_sweep(tmp_path)
     foreign = tmp_path / "mine"
     foreign.mkdir()
     (foreign / "a.txt").write_text("a")
@@ -178,11 +184,7 @@ def test_record_links_only_over_its_own_links(tmp_path):
 def test_a_sweep_killed_before_its_sweep_json_resumes_but_a_users_lock_named_file_is_refused(tmp_path):
     """kill -9 between taking the lock and writing sweep.json leaves sweep.lock (one pid line) and maybe
     sweep.json's temporary: that folder is the sweep's own. A sweep.lock with other text is not."""
-    sweep_file = tmp_path / "s.yaml"
-    sweep_file.write_text(
-        f"name: tiny\nbase: {BASELINE}\nset: {{duration_s: 2, drain_s: 1}}\n"
-        "axes: {link.uplink.bandwidth_mbps: [100]}\n"
-    )
+    sweep_file = tiny_sweep(tmp_path)
     killed = tmp_path / "killed"
     killed.mkdir()
     (killed / "sweep.lock").write_text("4242\n")
