@@ -60,7 +60,14 @@ from simulator.slam.keyframe_selection import KeyframeReason, KeyframeRule
 from simulator.slam.keypoint_depth import DepthImageKeypoints, FrameDepth, KeypointDepth, SensorImages
 from simulator.slam.local_map import LocalMap, Observations, WindowKeyframe
 from simulator.slam.matching import Matches, brute_force_match, guided_match
-from simulator.slam.measurements import DepthSampler, rolling_shutter_correct, undistort
+from simulator.slam.measurements import (
+    DepthSampler,
+    motion_over,
+    motion_rate,
+    rolling_shutter_correct,
+    smooth_rate,
+    undistort,
+)
 from simulator.slam.pose import pnp_ransac, refine_pose
 from simulator.slam.window_ba import adjust_window
 
@@ -122,6 +129,17 @@ class _Estimate:
     inlier_map_idx: np.ndarray  # ... and the map points (indices into LocalMap.arrays()) they match
 
 
+@dataclass
+class _PendingCorrection:
+    """New points of a keyframe made before its motion was known, awaiting their rolling-shutter correction."""
+
+    seq: int
+    first_point: int  # position of the first new point in the keyframe's window entry
+    uv_rolling: np.ndarray  # (M, 2) undistorted keypoints as read out
+    z_m: np.ndarray  # (M,) their depths
+    pose_world_cam: np.ndarray
+
+
 class Frontend:
     """Edge visual odometry of one agent. Not thread-safe; one instance per agent."""
 
@@ -153,6 +171,7 @@ class Frontend:
         self._pose = pose.copy()
         self._velocity: np.ndarray | None = None  # T_prev_cur of the last two tracked frames ...
         self._velocity_dt = 0.0  # ... and the time between them [s]
+        self._rate: np.ndarray | None = None  # smoothed motion rate (measurements.smooth_rate) [rad/s, m/s]
         self._last_timestamp_s: float | None = None
         self._timestamp_s = 0.0  # of the frame being tracked
         self._z = np.zeros(0)  # depth of this frame's keypoints [m], 0 = none
@@ -164,7 +183,8 @@ class Frontend:
         self._ever_started = False
         self._lost_frames = 0  # consecutive frames neither tracked nor relocalized
         self._uv_rolling = np.zeros((0, 2), np.float32)  # this frame's undistorted keypoints before correction
-        self._uv_global_shutter: np.ndarray | None = None
+        self._rs_corrected = False  # this frame's keypoints were corrected with a motion estimate
+        self._pending_rs: _PendingCorrection | None = None  # a keyframe made before its motion was known
         # where keypoints get their depth: the depth image (RGB-D, default) or a stereo match (slam.stereo)
         self._keypoint_depth = keypoint_depth or DepthImageKeypoints(DepthSampler(
             config.min_depth_m, config.max_depth_m, config.depth_patch_radius_px, config.depth_patch_max_inv_residual
@@ -205,11 +225,12 @@ class Frontend:
         self._z = z
         if self.distortion is not None:
             feats.uv = undistort(feats.uv, self._K, self.distortion)
-        self._uv_global_shutter = None
+        self._rs_corrected = False
         if self.rolling_shutter_readout_s > 0 and len(feats):
             self._uv_rolling = feats.uv.copy()  # undistorted, as read out row by row
             if self._velocity is not None and self._velocity_dt > 0:  # for matching: the predicted motion
                 feats.uv = self._rolling_shutter(self._velocity, self._velocity_dt)
+                self._rs_corrected = True
         index = self._frame_index
         self._frame_index += 1
 
@@ -234,6 +255,8 @@ class Frontend:
             dt = timestamp_s - self._last_timestamp_s if self._last_timestamp_s is not None else 0.0
             self._velocity = np.linalg.inv(self._pose) @ est.T_wc if dt > 0 and not relocalized else None
             self._velocity_dt = dt
+            self._rate = None if self._velocity is None else self._smoothed_rate(self._velocity, dt)
+            self._pending_rs = None  # corrected with this frame's motion (`_correct_at`), or given up
             self._pose = est.T_wc
             inlier_ratio = est.n_inliers / max(1, len(feats))
             reason = self._rule.decide(self._last_kf_pose, self._pose, inlier_ratio)
@@ -241,7 +264,8 @@ class Frontend:
             # (re)start: the very first frame defines the odometry frame; after a loss the pose is held
             tracked = can_start and not self._ever_started
             inlier_ratio = 1.0 if tracked else 0.0
-            self._velocity = None
+            self._velocity = self._rate = None
+            self._pending_rs = None
             if len(self.local_map) > 0:
                 self.local_map.clear()
                 self._segment += 1
@@ -255,7 +279,8 @@ class Frontend:
             # lost: hold the pose, keep the window and try to relocalize on the next frames
             tracked = False
             inlier_ratio = 0.0
-            self._velocity = None
+            self._velocity = self._rate = None
+            self._pending_rs = None
             self._lost_frames += 1
             log.info("frame %d (t=%.3f): tracking lost (%d frame(s))", index, timestamp_s, self._lost_frames)
 
@@ -382,16 +407,41 @@ class Frontend:
             self._z,
         )
 
+    def _smoothed_rate(self, motion: np.ndarray, dt_s: float) -> np.ndarray:
+        """The motion rate at this frame: the last frame's `motion` over `dt_s`, smoothed with the earlier ones."""
+        return smooth_rate(self._rate, motion_rate(motion, dt_s), dt_s, self.config.rolling_shutter_velocity_time_s)
+
     def _correct_at(self, T_cw: np.ndarray, feats: Features) -> bool:
         """Re-do the rolling-shutter correction with the motion from the last frame to the pose `T_cw` (the
-        constant-velocity prediction lags behind when the rotation speed changes). True if it was done."""
+        constant-velocity prediction lags behind when the rotation speed changes), smoothed with the earlier
+        frames' motion. True if it was done."""
         if self.rolling_shutter_readout_s <= 0 or len(feats) == 0 or self._last_timestamp_s is None:
             return False
         dt = self._timestamp_s - self._last_timestamp_s
         if dt <= 0 or self._lost_frames > 0:
             return False
-        feats.uv = self._rolling_shutter(np.linalg.inv(self._pose) @ np.linalg.inv(T_cw), dt)
+        motion = motion_over(self._smoothed_rate(np.linalg.inv(self._pose) @ np.linalg.inv(T_cw), dt), dt)
+        feats.uv = self._rolling_shutter(motion, dt)
+        self._rs_corrected = True
+        self._correct_pending_keyframe(motion, dt)
         return True
+
+    def _correct_pending_keyframe(self, motion: np.ndarray, dt_s: float) -> None:
+        """The last frame became a keyframe before its motion was known (the first frame of a segment, a
+        relocalized frame), so its new points kept the rolling shutter's skew and every later frame would track
+        against a skewed map. With the motion from it to this frame, they are corrected in place (same order, so
+        the matches stay valid)."""
+        pending = self._pending_rs
+        if pending is None:
+            return
+        uv = rolling_shutter_correct(
+            pending.uv_rolling, self._K, self.intrinsics.height, self.rolling_shutter_readout_s, motion, dt_s,
+            pending.z_m,
+        )
+        pts_c = self.intrinsics.backproject(uv.astype(np.float64), pending.z_m)
+        pose = pending.pose_world_cam
+        pts_w = (pts_c @ pose[:3, :3].T + pose[:3, 3]).astype(np.float32)
+        self.local_map.replace_newest_points(pending.seq, pending.first_point, pts_w)
 
     def _accept(self, T_cw: np.ndarray, n_inliers: int) -> bool:
         if n_inliers < self.config.min_inliers:
@@ -453,6 +503,8 @@ class Frontend:
         pts_c = self.intrinsics.backproject(feats.uv[new].astype(np.float64), z[new])
         pts_w = (pts_c @ pose[:3, :3].T + pose[:3, 3]).astype(np.float32)
         owned = np.concatenate([kept_feat, np.flatnonzero(new)])
+        if self.rolling_shutter_readout_s > 0 and not self._rs_corrected and len(pts_w):
+            self._pending_rs = _PendingCorrection(self._next_seq, len(kept_pts), self._uv_rolling[new], z[new], pose)
         entry = WindowKeyframe(
             seq=self._next_seq,
             pose_world_cam=pose.copy(),

@@ -67,6 +67,12 @@ class FrontendConfig(BaseModel):
     min_guided_matches: int = Field(60, ge=4)  # below this, fall back to brute-force matching
     second_pass_radius_px: float = Field(0.0, ge=0.0)  # re-search around the RANSAC pose (0 = off)
 
+    # the rolling-shutter correction takes the camera's motion rate smoothed over this time constant [s]: a
+    # one-frame difference of two tracked poses carries both poses' noise, and at the Kinect's readout the
+    # correction moves edge rows by half a frame's motion, so that noise became per-frame jitter (0 = the last
+    # frame's motion alone; README "Accuracy against references")
+    rolling_shutter_velocity_time_s: float = Field(0.05, ge=0.0)
+
     # --- pose estimation ---
     ransac_iterations: int = Field(100, ge=1)  # PnP RANSAC iteration cap (tracking)
     reloc_ransac_iterations: int = Field(300, ge=1)  # PnP RANSAC iteration cap (relocalization)

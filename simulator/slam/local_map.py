@@ -115,6 +115,15 @@ class LocalMap:
                 k.points_w[global_idx[mine] - starts[i]] = points_w[mine]
         self._stacked = None
 
+    def replace_newest_points(self, seq: int, start: int, points_w: np.ndarray) -> bool:
+        """Overwrite the newest keyframe's points from position `start` on (same count and order, so indices into
+        `arrays()` stay valid), if the newest keyframe is `seq`. True if it was."""
+        if not self._window or self._window[-1].seq != seq:
+            return False
+        self._window[-1].points_w[start : start + len(points_w)] = points_w
+        self._stacked = None
+        return True
+
     def clear(self) -> None:
         self._window.clear()
         self._stacked = None

@@ -87,3 +87,26 @@ def rolling_shutter_correct(
     u = K[0, 0] * corrected[:, 0] / z + K[0, 2]
     v = K[1, 1] * corrected[:, 1] / z + K[1, 2]
     return np.stack([u, v], axis=1).astype(np.float32)
+
+
+def motion_rate(motion: np.ndarray, dt_s: float) -> np.ndarray:
+    """(6,) rate [rad/s, m/s] of the motion T_prev_cur (4, 4) over `dt_s`: rotation vector and translation."""
+    rvec, _ = cv2.Rodrigues(motion[:3, :3])
+    return np.concatenate([np.asarray(rvec).reshape(3), motion[:3, 3]]) / dt_s
+
+
+def motion_over(rate: np.ndarray, dt_s: float) -> np.ndarray:
+    """The motion (4, 4) at the constant `rate` of `motion_rate` over `dt_s`."""
+    T = np.eye(4)
+    T[:3, :3], _ = cv2.Rodrigues(rate[:3] * dt_s)
+    T[:3, 3] = rate[3:] * dt_s
+    return T
+
+
+def smooth_rate(previous: np.ndarray | None, measured: np.ndarray, dt_s: float, time_constant_s: float) -> np.ndarray:
+    """Exponential smoothing of a motion rate with a time constant: the new measurement weighs 1 - exp(-dt/tau),
+    so the filter remembers the same span in seconds at every frame rate (tau 0 or no previous: `measured`)."""
+    if previous is None or time_constant_s <= 0:
+        return measured
+    weight = 1.0 - float(np.exp(-dt_s / time_constant_s))
+    return weight * measured + (1.0 - weight) * previous
