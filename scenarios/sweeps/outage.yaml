@@ -1,10 +1,10 @@
-# Paper Fig. 11 (one uplink outage of t seconds from 5 s), 2 agents, basic scene, the same 60 s of
-# frames as the other communication sweeps (one cached recording); the 60 s outage outlasts the
-# replay and the queue drains afterwards (drain_s: 40).
+# Paper Fig. 11 (one uplink outage of t seconds from 5 s), 2 agents, basic scene, the scenario's
+# 150 s (the frames of the other communication sweeps): the longest outage (5-65 s) ends 85 s before
+# the replay does, and the queue it built drains while the robots go on (then the scenario's drain_s).
 name: outage
 experiment: outage
 base: ../basic_2agents.yaml
-set: {source: world, duration_s: 60, drain_s: 40}
+set: {source: world}
 axes:
   link.uplink.outages.windows_s:
     name: outage_s
