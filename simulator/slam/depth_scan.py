@@ -5,11 +5,15 @@ zero at the floor. For a ground robot that is its base frame, reached through th
 (base_T_cam, a fixed calibration like the intrinsics), so odometry drift in height, roll or pitch cannot
 turn the floor into obstacles; without a known mount it is the keyframe's odometry frame. In each column:
 
-- the nearest point whose height lies in the obstacle band [z_min, z_max] and whose horizontal range is
-  within `max_range_m` is a return: the ray ends there, on an obstacle (`hit`);
-- without such a return, the column still saw free space as far as its farthest reading (floor, points
-  above the band, or band points beyond the range), up to `max_range_m`: the ray clears to there and
-  ends without an obstacle;
+- the points whose height lies in the obstacle band [z_min, z_max] are returns; the nearest surface
+  among them lies at the median range of its returns (sorted by range from the nearest, up to the first
+  gap wider than `surface_gap_m`: laser-scan segmentation by breakpoints), and if that is within
+  `max_range_m` the ray ends there, on an obstacle (`hit`). Not at the nearest return: depth noise grows
+  as z^2 (a Kinect's sigma is 1.4e-3 z^2), and the nearest of a column's ~70 noisy returns from one wall
+  lies about two sigmas in front of it (16 cm at 7.5 m), an obstacle drawn where there is floor;
+- without such a surface, the column still saw free space as far as its farthest reading (floor, points
+  above the band, or a surface beyond the range), up to `max_range_m`: the ray clears to there and ends
+  without an obstacle;
 - a column without any valid reading (everything nearer than the sensor's minimum range) gives no ray.
 
 Rays are kept as (bearing from the camera's heading, horizontal range from the camera, hit), with the
@@ -22,6 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from simulator.camera import CameraIntrinsics
+
+SURFACE_GAP_M = 0.1  # two cells: a wall's returns at 8 m lie within centimetres of each other, two surfaces farther
 
 
 @dataclass(frozen=True)
@@ -52,6 +58,20 @@ def planar_yaw_rad(pose: np.ndarray) -> float:
     return float(np.arctan2(pose[1, 0], pose[0, 0]))
 
 
+def nearest_surface_m(returns_m: np.ndarray, gap_m: float) -> np.ndarray:
+    """Per column of `returns_m` (rows x columns, inf where a pixel is no return): the median range of the
+    nearest surface's returns (sorted from the nearest up to the first gap wider than `gap_m`); inf for a
+    column without returns."""
+    ranges = np.sort(np.ascontiguousarray(returns_m.T), axis=1)  # one column a row: a contiguous sort
+    with np.errstate(invalid="ignore"):  # inf - inf: no gap among the non-returns
+        gaps = np.diff(ranges, axis=1) > gap_m  # inf - finite counts as a gap: the end of the returns
+    ends = np.where(gaps.any(axis=1), gaps.argmax(axis=1) + 1, ranges.shape[1])  # the nearest surface's size
+    lower, upper = (ends - 1) // 2, ends // 2
+    lines = np.arange(ranges.shape[0])
+    median = 0.5 * (ranges[lines, lower] + ranges[lines, upper])
+    return np.where(np.isfinite(ranges[:, 0]), median, np.inf).astype(np.float32)
+
+
 def planar_scan(
     depth_m: np.ndarray,
     intrinsics: CameraIntrinsics,
@@ -62,6 +82,7 @@ def planar_scan(
     min_depth_m: float,
     max_depth_m: float,
     row_stride: int = 1,
+    surface_gap_m: float = SURFACE_GAP_M,
 ) -> PlanarScan:
     """One ray per depth column with a reading (see the module docstring)."""
     depth = np.asarray(depth_m, dtype=np.float32)[::row_stride]
@@ -79,11 +100,12 @@ def planar_scan(
     dy = r[1, 0] * xz + r[1, 1] * yz + r[1, 2] * z
     height = np.float32(level_T_cam[2, 3]) + r[2, 0] * xz + r[2, 1] * yz + r[2, 2] * z
     rng = np.hypot(dx, dy)
-    band = valid & (height >= z_min_m) & (height <= z_max_m) & (rng <= max_range_m)
+    band = valid & (height >= z_min_m) & (height <= z_max_m)
     hit_rng = np.where(band, rng, np.inf)
-    hit_row = np.argmin(hit_rng, axis=0)
     cols = np.arange(w)
-    hit = np.isfinite(hit_rng[hit_row, cols])
+    surface_rng = nearest_surface_m(hit_rng, surface_gap_m)  # the range applies to the surface, not to each return
+    hit = surface_rng <= max_range_m
+    hit_row = np.argmin(np.abs(hit_rng - np.where(hit, surface_rng, 0.0)[None, :]), axis=0)  # its bearing's row
     free_rng = np.where(valid, np.minimum(rng, np.float32(max_range_m)), np.float32(-1.0))
     free_row = np.argmax(free_rng, axis=0)
     seen = free_rng[free_row, cols] > 0.0
@@ -93,7 +115,7 @@ def planar_scan(
     heading = heading_rad(level_T_cam)
     bearing = np.arctan2(dy[row, cols], dx[row, cols]) - heading
     bearing = (bearing + np.pi) % (2.0 * np.pi) - np.pi
-    ranges = np.where(hit, hit_rng[row, cols], free_rng[row, cols])
+    ranges = np.where(hit, surface_rng[cols], free_rng[row, cols])
     order = np.argsort(bearing, kind="stable")
     return PlanarScan(bearing[order].astype(np.float32), ranges[order].astype(np.float32), hit[order], heading)
 

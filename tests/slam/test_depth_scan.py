@@ -163,3 +163,39 @@ def test_levelling_by_the_camera_mount_ignores_odometry_tilt_drift():
     xy, heading = placement(drifted, mount, scan)
     np.testing.assert_allclose(xy, drifted[:2, 3])
     assert heading == pytest.approx(0.5, abs=1e-9)  # the base's yaw: bearing 0 along the camera's heading
+
+
+def noisy(depth: np.ndarray, k_per_m: float, seed: int) -> np.ndarray:
+    """Kinect-like depth noise, sigma = k z^2 (the world's model), on the readings there are."""
+    rng = np.random.default_rng(seed)
+    return np.where(depth > 0, depth + rng.normal(size=depth.shape) * k_per_m * depth**2, 0.0).astype(np.float32)
+
+
+def test_a_noisy_wall_ends_its_rays_on_the_wall_not_sigmas_in_front_of_it():
+    # sigma 5 cm at 6 m: a column's nearest return would lie about two sigmas (10 cm) in front of the wall.
+    wall_x = 6.0
+    depth = noisy(render_depth(wall_x), 1.4e-3, seed=3)
+    scan = planar_scan(depth, INTR, camera_pose(0.0, 0.0, 0.0), 0.1, 1.5, 8.0, 0.1, 8.0, row_stride=2)
+    assert scan.hit.all()
+    err = scan.range_m * np.cos(scan.bearing_rad) - wall_x
+    assert abs(float(np.median(err))) < 0.01
+    assert np.percentile(np.abs(err), 90) < 0.03  # the median of ~70 returns: sigma / 6
+    # With no gap allowed the surface is the nearest return alone, the rule before: about two sigmas short.
+    nearest = planar_scan(depth, INTR, camera_pose(0.0, 0.0, 0.0), 0.1, 1.5, 8.0, 0.1, 8.0, row_stride=2,
+                          surface_gap_m=0.0)
+    assert np.median(nearest.range_m * np.cos(nearest.bearing_rad) - wall_x) < -0.08
+
+
+def test_the_nearest_of_two_surfaces_in_a_column_ends_the_ray():
+    # A low box 2 m ahead (up to 0.3 m, below the camera) in front of a wall 4 m ahead: every column sees
+    # the box's face in its lower rows and the wall above it; the ray ends on the box, not between them.
+    v = (np.arange(INTR.height) - INTR.cy) / INTR.fy
+    depth = render_depth(4.0)
+    box_rows = (v > 0) & (HEIGHT_M - 2.0 * v <= 0.3) & (HEIGHT_M - 2.0 * v >= 0.0)
+    depth[box_rows, :] = 2.0
+    scan = scan_of(noisy(depth, 1.4e-3, seed=4), camera_pose(0.0, 0.0, 0.0))
+    assert scan.hit.all()
+    np.testing.assert_allclose(scan.range_m * np.cos(scan.bearing_rad), 2.0, atol=0.02)
+    # Beyond the range a surface is no return: the wall at 4 m with a 3.9 m range clears to the range.
+    far = scan_of(noisy(render_depth(4.0), 1.4e-3, seed=5), camera_pose(0.0, 0.0, 0.0), max_range_m=3.9)
+    assert not far.hit[np.abs(far.bearing_rad) < 0.2].any()
