@@ -100,6 +100,7 @@ def test_bench_frontend():
 
 
 @pytest.mark.bench
+@pytest.mark.timeout(7200)  # renders the extended scene if it is not cached: beyond pyproject's 600 s when loaded
 def test_bench_frontend_depth_masked_frames():
     """Tracking time on the extended scene's north agent (120 s, 1200 frames), split by whether ORB ran
     inside the valid-depth mask (views down corridors whose far end is beyond the sensor's range).

@@ -81,6 +81,7 @@ def test_bench_render_fps(temp_cache):
 
 
 @pytest.mark.bench
+@pytest.mark.timeout(7200)  # always renders (a temporary cache): 177 s at load 4, past pyproject's 600 s when loaded
 def test_bench_record_basic_2agents(temp_cache):
     request = load_world_request(SCENARIO)
     children0 = resource.getrusage(resource.RUSAGE_CHILDREN)
