@@ -167,6 +167,12 @@ class PoseGraph:
         self.gnc_inlier_probability = gnc_inlier_probability
         self.specs: list[FactorSpec | None] = []  # None = removed
         self._gaussian: list[gtsam.noiseModel.Base] = []  # per spec: its Gaussian noise model (built once)
+        # Each spec's GTSAM factor, built once per (spec index, robust allowed): a batch re-expresses the
+        # whole graph, and rebuilding ~1e6 factor objects over a run cost more than their solves' setup.
+        self._built: dict[tuple[int, bool], gtsam.NonlinearFactor] = {}
+        # Per robust_allowed: the live factors in spec order and the number of specs they cover (appended
+        # as specs are added; dropped when a factor is removed, so the order is always spec order).
+        self._whole: dict[bool, tuple[gtsam.NonlinearFactorGraph, list[int], int]] = {}
         self._isam_index: dict[int, int] = {}  # spec index -> iSAM2 factor index
         self._pending_specs: list[int] = []
         self._removed: list[int] = []  # iSAM2 factor indices to drop at the next update
@@ -187,6 +193,11 @@ class PoseGraph:
         return gtsam.ISAM2(params)
 
     # ------------------------------------------------------------------------------ building
+    @property
+    def tangent_dim(self) -> int:
+        """Degrees of freedom of one pose (6 for Pose3, 3 for Pose2)."""
+        return self._space.tangent_dim
+
     @property
     def n_nodes(self) -> int:
         return len(self._initial)
@@ -236,6 +247,10 @@ class PoseGraph:
         """Drop factors (takes effect in iSAM2 at the next `update` or batch restart)."""
         for i in indices:
             self.specs[i] = None
+            self._built.pop((i, True), None)
+            self._built.pop((i, False), None)
+        if indices:
+            self._whole = {}
         self._removed += [self._isam_index.pop(i) for i in indices if i in self._isam_index]
 
     def _noise(self, index: int, robust_allowed: bool) -> gtsam.noiseModel.Base:
@@ -251,13 +266,21 @@ class PoseGraph:
         return gtsam.noiseModel.Robust.Create(m, base)
 
     def _factor(self, index: int, robust_allowed: bool = True) -> gtsam.NonlinearFactor:
+        """The spec's GTSAM factor (built at the first call; GTSAM factors are immutable, so one object
+        serves iSAM2 and every batch graph)."""
+        built = self._built.get((index, robust_allowed))
+        if built is not None:
+            return built
         spec = self.specs[index]
         assert spec is not None
         noise = self._noise(index, robust_allowed)
         measured = self._space.to_pose(spec.measured)
         if spec.kind == FactorKind.PRIOR:
-            return self._space.prior(spec.keys[0], measured, noise)
-        return self._space.between(spec.keys[0], spec.keys[1], measured, noise)
+            built = self._space.prior(spec.keys[0], measured, noise)
+        else:
+            built = self._space.between(spec.keys[0], spec.keys[1], measured, noise)
+        self._built[(index, robust_allowed)] = built
+        return built
 
     # ------------------------------------------------------------------------------ solving
     def update(self) -> UpdateStats:
@@ -330,13 +353,16 @@ class PoseGraph:
         return self._isam.calculateEstimatePose3(key).matrix()
 
     def full_graph(self, robust_allowed: bool = True) -> tuple[gtsam.NonlinearFactorGraph, list[int]]:
-        graph = gtsam.NonlinearFactorGraph()
-        order = []
-        for i, spec in enumerate(self.specs):
-            if spec is not None:
+        """Every live factor in spec order (a new graph, the caller's to change) and their spec indices."""
+        graph, order, covered = self._whole.get(robust_allowed) or (gtsam.NonlinearFactorGraph(), [], 0)
+        for i in range(covered, len(self.specs)):
+            if self.specs[i] is not None:
                 graph.add(self._factor(i, robust_allowed))
                 order.append(i)
-        return graph, order
+        self._whole[robust_allowed] = (graph, order, len(self.specs))
+        copy = gtsam.NonlinearFactorGraph()
+        copy.push_back(graph)
+        return copy, list(order)
 
     def _lm_params(self, iteration_errors: list[float]) -> gtsam.LevenbergMarquardtParams:
         lm = gtsam.LevenbergMarquardtParams()
@@ -402,6 +428,12 @@ class PoseGraph:
             p = self._space.at(est, key)
             out.insert(key, t.compose(p) if key in moved else p)
         return out
+
+    def factor_chi2(self, indices: Sequence[int]) -> list[float]:
+        """Each factor's r^T Omega r at the current estimate (new nodes at their initial value), with its
+        own Gaussian information (no robust kernel)."""
+        values = self.current_values()
+        return [2.0 * float(self._factor(i, robust_allowed=False).error(values)) for i in indices]
 
     def error(self) -> float:
         graph, _ = self.full_graph()
