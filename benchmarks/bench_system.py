@@ -1,9 +1,10 @@
-"""The full system with warm caches: the default 60 s 2-agent scenario (`make run` a second time).
+"""The full system with warm caches: the default 2-agent scenario, 150 s simulated (`make run` a second time).
 
 Reported: the wall and CPU time of `slamsim run` as a user runs it (a fresh process: imports, checks
 of the frame cache, replay, vocabulary, simulation, metrics and files), its real-time factor, and a
 breakdown of one in-process run by phase (each phase timed by a wrapper around its function; what
-the phases leave is the rest of the simulation: tracking replay, SimPy, the network, metrics, files).
+the phases leave is the rest of the simulation: tracking replay, SimPy, the network, metrics, files),
+and inside the backend phase the CPU seconds of each backend stage.
 Target: 10 s wall on this 2-core machine (state the load: it moves wall time, not CPU time).
 """
 
@@ -51,6 +52,19 @@ def _timed(function: Callable[..., Any], totals: dict[str, float], phase: str) -
     return wrapper
 
 
+def _stage_cpu(totals: dict[str, float]) -> Callable[..., Any]:
+    """A wrapper of CloudBackend.process that sums each backend stage's CPU seconds (its StageLog)."""
+    process = CloudBackend.process
+
+    def wrapper(self: CloudBackend, *args: Any, **kwargs: Any) -> Any:
+        report = process(self, *args, **kwargs)
+        for stage, run in report.stages.items():
+            totals[str(stage)] += run.cpu_s
+        return report
+
+    return wrapper
+
+
 def _cli_run(out: str) -> tuple[float, float]:
     """(wall, CPU) seconds of `python -m simulator run SCENARIO` in a fresh process."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -76,6 +90,8 @@ def test_warm_basic_2agents_wall_time(bench_report, tmp_path, monkeypatch):
     imports_wall = time.perf_counter() - start
 
     totals: dict[str, float] = defaultdict(float)
+    stages: dict[str, float] = defaultdict(float)
+    monkeypatch.setattr(CloudBackend, "process", _stage_cpu(stages))  # wrapped again, as a phase, below
     for phase, (owner, name) in PHASES.items():
         monkeypatch.setattr(owner, name, _timed(getattr(owner, name), totals, phase))
     start, cpu = time.perf_counter(), time.process_time()
@@ -99,6 +115,10 @@ def test_warm_basic_2agents_wall_time(bench_report, tmp_path, monkeypatch):
             "in_process_wall_s": round(in_process_wall, 3),
             "in_process_cpu_s": round(in_process_cpu, 3),
             "phases_wall_s": phases,
+            # inside cloud_backend_process: CPU seconds per backend stage (batch_optimization, covisibility, ...)
+            "backend_stages_cpu_s": {stage: round(cpu, 3) for stage, cpu in sorted(stages.items())},
+            "batch_optimizations": m["batch_optimizations"],
+            "incremental_loop_updates": m["incremental_loop_updates"],
             "keyframes": m["keyframes_generated"],
             "ape_rmse_cloud_m": m["ape_rmse_cloud_m"],
             "load_1min": os.getloadavg()[0],

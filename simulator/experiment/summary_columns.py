@@ -17,7 +17,8 @@ LATENCY_COLUMNS = tuple(f"upload_latency_{key}_s" for key in LATENCY_KEYS)
 DERIVED_COLUMNS = ("offered_load_mbps",)
 OPTIONAL_METRICS = (
     "ape_rmse_cloud_m", "ape_rmse_edge_m", "rpe_rmse_cloud_m", "rpe_rmse_edge_m", "loops_intra", "loops_inter",
-    "loops_rejected", "loops_inter_pending", "batch_optimizations", "keyframes_processed",
+    "loops_rejected", "loops_inter_pending", "batch_optimizations", "incremental_loop_updates",
+    "keyframes_processed",
     "tracking_time_median_s", "tracking_time_mean_s", "total_runtime_s", "frames_processed", "frames_skipped",
     "edge_status", "edge_agents_failed", "attempts", "timeouts",
     "cloud_ack_latency_p50_s", "cloud_ack_latency_p99_s", "cloud_ack_latency_max_s", "cloud_backlog_max",

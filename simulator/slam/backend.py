@@ -12,8 +12,9 @@ gets the tight prior at its pose in the global frame, and inter-agent loops are 
 
 Per keyframe (`process`): one odometry between-factor to the nearest earlier keyframe of the same
 tracking segment (the nearest later one if it arrived first; a new segment starts with a weak prior at
-the edge pose instead), loop detection, then one iSAM2 step with only the new factors or, after an
-accepted loop, a batch optimisation in its place (iSAM2 is rebuilt from its optimum at the next step),
+the edge pose instead), loop detection, then one iSAM2 step with only the new factors (the loops' too) or, after a
+significant loop (`LoopBatch`: its chi² under the current estimate says it corrects the estimate) or an
+anchoring, a batch optimisation in its place (iSAM2 is rebuilt from its optimum at the next step),
 then the map: the keyframe's depth scan is ray-cast into its agent's grid at the
 optimised pose, or, after an accepted loop, the grids of the affected agents are rebuilt from all their
 keyframes at the optimised poses (loop-triggered reconstruction).
@@ -23,11 +24,13 @@ import logging
 from collections import Counter
 from dataclasses import dataclass, field
 from enum import StrEnum
+from functools import cache
 
 import gtsam
 import numpy as np
+from scipy.stats import chi2
 
-from simulator.slam.backend_config import Anchoring, BackendConfig, InformationSource, RobustKernel
+from simulator.slam.backend_config import Anchoring, BackendConfig, InformationSource, LoopBatch, RobustKernel
 from simulator.slam.bow_database import BowDatabase
 from simulator.slam.covisibility import CovisibilityConfig, covisibility_edges
 from simulator.slam.depth_scan import placement, planar_scan
@@ -51,6 +54,19 @@ class LoopOutcome(StrEnum):
     INTER_PENDING = "inter_pending"  # verified between two unanchored agents: waits, no factor, no batch
     INTRA_REJECTED = "intra_rejected"  # failed geometric verification
     INTER_REJECTED = "inter_rejected"
+
+
+class LoopCorrection(StrEnum):
+    """How a keyframe's accepted loops entered the estimate (the host counts these per keyframe)."""
+
+    BATCH = "batch"  # a whole-graph batch optimisation (a significant loop, an anchoring, or every loop)
+    INCREMENTAL = "incremental"  # one iSAM2 step: every new loop fits the current estimate
+
+
+@cache
+def chi2_bound(dof: int, probability: float) -> float:
+    """The `probability` quantile of the chi² law with `dof` degrees of freedom."""
+    return float(chi2.ppf(probability, dof))
 
 
 @dataclass
@@ -88,6 +104,7 @@ class ProcessReport:
     loops: list[LoopResult] = field(default_factory=list)
     outcomes: Counter[LoopOutcome] = field(default_factory=Counter)
     anchored_agents: list[int] = field(default_factory=list)  # agents tied into the global frame now
+    correction: LoopCorrection | None = None  # None: no loop factor entered the graph with this keyframe
     stages: dict[str, StageRun] = field(default_factory=dict)  # per stage: work counts and CPU seconds
 
     @property
@@ -246,9 +263,12 @@ class CloudBackend:
                 report.outcomes[LoopOutcome.INTER_REJECTED if res.inter_agent else LoopOutcome.INTRA_REJECTED] += 1
         with log.stage(Stage.GRAPH_BOOKKEEPING) as run:
             run.add(graph_nodes=self.graph.n_nodes, loops=len(accepted))
+            first_spec = len(self.graph.specs)
             added, initial = self._apply_loops(accepted, report)
             run.add(anchorings=len(report.anchored_agents))
-        if added and (self.config.batch_after_loop or report.anchored_agents):
+            if added:
+                report.correction = self._loop_correction(first_spec, report)
+        if report.correction is LoopCorrection.BATCH:
             # An anchoring moves an agent's nodes, which only a restart from new values can do. The batch
             # also takes the keyframe's node and odometry, so no iSAM2 step precedes it.
             self._batch(log, w, initial)
@@ -265,6 +285,19 @@ class CloudBackend:
         report.stages = log.runs
         self._outcomes.update(report.outcomes)
         return report
+
+    def _loop_correction(self, first_spec: int, report: ProcessReport) -> LoopCorrection:
+        """Batch or incremental for the loop factors added since spec `first_spec` (see `LoopBatch`)."""
+        rule = self.config.batch_after_loop
+        if report.anchored_agents or rule is LoopBatch.EVERY_LOOP:
+            return LoopCorrection.BATCH  # an anchoring moves an agent's nodes: only new values can
+        if rule is LoopBatch.NEVER:
+            return LoopCorrection.INCREMENTAL
+        specs = self.graph.specs
+        loops = [i for i in range(first_spec, len(specs)) if (s := specs[i]) is not None and s.kind is FactorKind.LOOP]
+        bound = chi2_bound(self.graph.tangent_dim, self.config.loop_significance)
+        significant = any(c > bound for c in self.graph.factor_chi2(loops))
+        return LoopCorrection.BATCH if significant else LoopCorrection.INCREMENTAL
 
     def _graph_update(self, log: StageLog, w: BackendWork) -> None:
         with log.stage(Stage.GRAPH_UPDATE) as run:

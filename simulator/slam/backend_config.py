@@ -29,6 +29,17 @@ class Anchoring(StrEnum):
     KNOWN_INITIAL_POSES = "known_initial_poses"  # from the start poses given with the run (as Gazebo spawns)
 
 
+class LoopBatch(StrEnum):
+    """When an accepted loop makes the backend re-optimise the whole graph in batch (Levenberg-Marquardt)
+    instead of handing it to iSAM2 with the keyframe's other factors. Anchoring an agent always does."""
+
+    NEVER = "never"
+    EVERY_LOOP = "every_loop"
+    # only when a new loop corrects the estimate: its chi² under the current estimate, with the loop's own
+    # information, is above the `loop_significance` quantile of the chi² law of its dimension
+    SIGNIFICANT_LOOP = "significant_loop"
+
+
 class VocabularySource(BaseModel):
     """Where the bag-of-words vocabulary comes from: a DBoW2 file, or a tree trained from sequences."""
 
@@ -90,7 +101,8 @@ class BackendConfig(BaseModel):
     covisibility: bool = True
     covisibility_window: int = Field(6, ge=1, le=50)
     isam2_relinearize_threshold: float = Field(0.1, gt=0.0)
-    batch_after_loop: bool = True  # Levenberg-Marquardt over the whole graph after an accepted loop
+    batch_after_loop: LoopBatch = LoopBatch.SIGNIFICANT_LOOP
+    loop_significance: float = Field(0.99, gt=0.0, lt=1.0)  # the chi² test's probability for significant_loop
     batch_max_iterations: int = Field(100, ge=1)
     batch_relative_error_tol: float = Field(1e-5, gt=0.0)
     # GNC-TLS: a loop is an inlier while its chi² is below this quantile of the chi² law of its dimension

@@ -26,7 +26,7 @@ import simpy
 from simulator.errors import PacketError
 from simulator.net.receiver import AgentInbox
 from simulator.net.records import KeyframeRecord
-from simulator.slam.backend import CloudBackend, LoopOutcome, ProcessReport
+from simulator.slam.backend import CloudBackend, LoopCorrection, LoopOutcome, ProcessReport
 from simulator.slam.keyframe import Keyframe
 from simulator.slam.packet import decode_keyframe, packet_info
 from simulator.slam.stage_log import Stage, StageLog, StageRun
@@ -107,7 +107,7 @@ class BackendHost:
         self.decode_errors = 0
         self.last_done_s: dict[int, float] = {}
         self.loop_outcomes: Counter[LoopOutcome] = Counter()  # the one count of loops: summed reports
-        self.batch_optimizations = 0
+        self.loop_corrections: Counter[LoopCorrection] = Counter()  # keyframes whose loops went in by batch / iSAM2
         self.stats = ServerStats()
         self.keyframe_stages: list[KeyframeStages] = []  # in the order the backend finished them
         self.ingest_priority = ingest_priority
@@ -216,7 +216,8 @@ class BackendHost:
         self.processed[agent] += 1
         self.last_done_s[agent] = self.env.now
         self.loop_outcomes.update(report.outcomes)
-        self.batch_optimizations += int(report.work.batch_optimization)
+        if report.correction is not None:
+            self.loop_corrections[report.correction] += 1
         self.stats.keyframe_done(item.record.created_s, item.arrived_s, self.env.now, report)
         self.keyframe_stages.append(KeyframeStages(agent, item.keyframe.seq, {**item.stages, **report.stages}))
         if self.on_processed is not None:
@@ -224,6 +225,10 @@ class BackendHost:
 
     def _backlog_changed(self) -> None:
         self.stats.backlog(self.env.now, self.backlog)
+
+    @property
+    def batch_optimizations(self) -> int:
+        return self.loop_corrections[LoopCorrection.BATCH]
 
     @property
     def backlog(self) -> int:

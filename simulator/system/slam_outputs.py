@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from simulator.slam.backend import LoopOutcome
+from simulator.slam.backend import LoopCorrection, LoopOutcome
 from simulator.slam.map_io import map_from_probability, write_map
 from simulator.slam.trajectory_eval import ape_rmse, collaborative_ape, combined_rmse, rpe_rmse, trajectory
 from simulator.system.edge_metrics import EdgeStatus, edge_agent_metrics, overall_edge_metrics
@@ -111,6 +111,8 @@ def write_outputs(
         "rpe_rmse_cloud_m": combined_rmse([m["rpe_rmse_cloud_m"] for m in agents.values()]),
         **loop_metrics(hosts),
         "batch_optimizations": sum(h.batch_optimizations for h in hosts),
+        # keyframes whose accepted loops all fitted the current estimate: one iSAM2 step, no batch
+        "incremental_loop_updates": sum(h.loop_corrections[LoopCorrection.INCREMENTAL] for h in hosts),
         "keyframes_processed": sum(m["keyframes_processed"] for m in agents.values()),
         "decode_errors": sum(h.decode_errors for h in hosts),
         **overall_edge_metrics(run.agents, list(agents.values())),
