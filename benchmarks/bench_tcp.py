@@ -1,7 +1,7 @@
 """TCP transport: the model against ns-3 3.44's whole 36-case grid (the table into
 results/tcp_validation/), and the link-only fleet's round trips per second over TCP.
 
-    pytest benchmarks/bench_tcp.py -m bench -s -k grid    # ~1-2 min: writes ns3_comparison.{md,csv}
+    pytest benchmarks/bench_tcp.py -m bench -s -k grid    # ~1-2 min CPU: ns3_comparison.{md,csv}, ns3_variants_comparison.{md,csv}
     pytest benchmarks/bench_tcp.py -m bench -s -k fleet   # the bench fleet's first 60 s, message vs tcp
 """
 
@@ -21,23 +21,37 @@ TABLE_DIR = PROJECT_ROOT / "results" / "tcp_validation"
 SEEDS = 5
 
 
-@pytest.mark.bench
-def test_tcp_grid_against_ns3(bench_report):
+def _compare_and_write(name: str, cases: list[tuple[str, float, float, float]], bench_report) -> list[dict]:
+    """The model against ns-3 on `cases` (variant, Mbit/s, delay ms, loss): the table into
+    results/tcp_validation/<name>.{md,csv}, the counts into the bench report."""
     started = time.process_time()
-    cases = [v.compare(*case, seeds=SEEDS) for case in v.grid()]
-    rows = v.table_rows(cases)
+    rows = v.table_rows([v.compare(r, d, p, seeds=SEEDS, variant=variant) for variant, r, d, p in cases])
     TABLE_DIR.mkdir(parents=True, exist_ok=True)
-    (TABLE_DIR / "ns3_comparison.md").write_text(v.markdown_table(rows, SEEDS))
-    pd.DataFrame(rows).to_csv(TABLE_DIR / "ns3_comparison.csv", index=False)
+    (TABLE_DIR / f"{name}.md").write_text(v.markdown_table(rows, SEEDS))
+    pd.DataFrame(rows).to_csv(TABLE_DIR / f"{name}.csv", index=False)
     print("\n" + v.markdown_table(rows, SEEDS))
-    bench_report("tcp_ns3", {
+    bench_report(name, {
         "cases": len(rows),
         "passed": sum(r["passed"] for r in rows),
-        "failed": [v.case_name(r["rate_mbps"], r["delay_ms"], r["loss"]) for r in rows if not r["passed"]],
+        "failed": [f"{r['variant']}_{v.case_name(r['rate_mbps'], r['delay_ms'], r['loss'])}" for r in rows if not r["passed"]],
         "seeds": SEEDS,
         "cpu_s": round(time.process_time() - started, 1),
     })
+    return rows
+
+
+@pytest.mark.bench
+def test_tcp_grid_against_ns3(bench_report):
+    rows = _compare_and_write("ns3_comparison", [(v.CUBIC_PRR, *case) for case in v.grid()], bench_report)
     assert all(r["passed"] for r in rows if r["loss"] == 0)  # without loss nothing is random: all agree
+
+
+@pytest.mark.bench
+def test_tcp_variants_against_ns3(bench_report):
+    """NewReno with PRR and with classic recovery, CUBIC with classic recovery: the subset of the
+    grid in reference_data/ns3_variants.json (benchmarks/ns3_reference_runs.py)."""
+    rows = _compare_and_write("ns3_variants_comparison", v.variant_grid(), bench_report)
+    assert all(r["passed"] for r in rows if r["loss"] == 0)
 
 
 def _fleet(transport: str, duration_s: float, lossless: bool = False) -> dict:

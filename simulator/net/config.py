@@ -163,6 +163,14 @@ class CongestionControl(StrEnum):
     NEWRENO = "newreno"
 
 
+class TcpStack(StrEnum):
+    """Whose loss-recovery rules the sender follows where Linux and ns-3 3.44 differ (RTO restarts,
+    the PRR arithmetic, what a duplicate ACK is, the partial-ACK resend): README, "Transport"."""
+
+    LINUX = "linux"
+    NS3 = "ns3"  # ns-3 3.44's TcpSocketBase / TcpPrrRecovery: the validation reference's
+
+
 class Recovery(StrEnum):
     PRR = "prr"  # RFC 6937 proportional rate reduction (Linux, ns-3 default)
     CLASSIC = "classic"  # cwnd = ssthresh for the whole recovery (RFC 6675 with pipe)
@@ -188,7 +196,7 @@ class TcpConfig(StrictModel):
     recovery: Recovery = Recovery.PRR
     timestamps: bool = True  # RFC 7323: RTT samples from every ACK; false: Karn's rule (no samples of retransmissions)
     restart_after_idle: bool = True  # Linux tcp_slow_start_after_idle (ns-3 3.44 lacks it)
-    rearm_rto_on_head_resend: bool = True  # Linux re-arms the RTO when it resends the oldest segment (ns-3 does not)
+    stack: TcpStack = TcpStack.LINUX  # linux | ns3: the loss-recovery rules where the two differ
     grow_only_when_cwnd_limited: bool = True  # Linux tcp_is_cwnd_limited (RFC 7661): no growth while app-limited
 
     @model_validator(mode="after")

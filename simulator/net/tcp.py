@@ -3,7 +3,7 @@
 Each segment (MSS = MTU - header) and each ACK is one `Link.transmit` of its wire size, so the
 links' packet-level semantics (drop-tail queue, rate or trace, netem delay and jitter, loss,
 outages) apply unchanged. The sender and receiver follow ns-3 3.44's TcpSocketBase and Linux
-where they agree:
+where they agree, and Linux where they differ (`tcp_ns3.Ns3Connection`: ns-3's rules there):
 
 - sender: slow start and congestion avoidance (`tcp_cc`: CUBIC or NewReno), initial window 10;
   SACK scoreboard (RFC 6675: a segment is lost once `dupack_threshold` SACKed segments lie above
@@ -102,11 +102,14 @@ class TcpStats:
 
 
 class TcpConnection:
-    """One direction of a byte stream: data segments over `forward`, ACKs over `reverse`.
+    """One direction of a byte stream: data segments over `forward`, ACKs over `reverse`, with
+    Linux's loss-recovery rules (`tcp_ns3.Ns3Connection`: ns-3 3.44's where they differ).
 
     `write(now, size, message)` appends a message; `on_delivered(message, t_s)` is called when its
     last byte reaches the receiving application (in order), at that time, from inside the queue.
     """
+
+    REARM_RTO_ON_HEAD_RESEND = True  # Linux re-arms the RTO when it resends the oldest segment
 
     def __init__(
         self,
@@ -189,8 +192,13 @@ class TcpConnection:
         else:
             self.rttvar = 0.75 * self.rttvar + 0.25 * abs(self.srtt - rtt_s)
             self.srtt = 0.875 * self.srtt + 0.125 * rtt_s
-        rto = self.srtt + max(_CLOCK_GRANULARITY_S, 4.0 * self.rttvar)
-        self.rto = min(max(rto, self._min_rto), self._max_rto)
+        self.rto = self._rto_estimate()
+
+    def _rto_estimate(self) -> float:
+        """RFC 6298 2.4: SRTT + max(G, 4 RTTVAR), within [min RTO, max RTO], without backoff."""
+        srtt = self.srtt if self.srtt is not None else self.config.initial_rto_ms / 1000.0
+        rto = srtt + max(_CLOCK_GRANULARITY_S, 4.0 * self.rttvar)
+        return min(max(rto, self._min_rto), self._max_rto)
 
     def _arm_rto(self, now: float) -> None:
         self._rto_deadline = now + self.rto
@@ -273,12 +281,8 @@ class TcpConnection:
                 if room < mss and length > room:
                     self._cwnd_limited = True
                     return
-                seg.lost = False
-                seg.retransmitted = True
-                self._lost_pending -= 1
-                self.stats.retransmitted_segments += 1
-                self._transmit(seg, now)
-                if self.config.rearm_rto_on_head_resend and seg is self._segs[self._head]:
+                self._retransmit(seg, now)
+                if self.REARM_RTO_ON_HEAD_RESEND and seg is self._segs[self._head]:
                     self._arm_rto_restart(now)  # Linux re-arms the timer when it resends the head
                 continue
             sendable_end = min(self.app_end, self.una + self._send_buffer)
@@ -290,10 +294,25 @@ class TcpConnection:
                 return
             if self.nxt + length > self.una + self.rwnd:
                 return
-            seg = Segment(self.nxt, self.nxt + length, now)
-            self._segs.append(seg)
-            self.nxt += length
-            self._transmit(seg, now)
+            self._send_new(length, now)
+
+    def _send_new(self, length: int, now: float) -> None:
+        seg = Segment(self.nxt, self.nxt + length, now)
+        self._segs.append(seg)
+        self.nxt += length
+        self._transmit(seg, now)
+
+    def _retransmit(self, seg: Segment, now: float) -> None:
+        """Send `seg` again: a lost one (marked, not yet resent), or one still counted in flight."""
+        if seg.lost:
+            seg.lost = False
+            self._lost_pending -= 1
+        elif seg.in_flight:
+            seg.in_flight = False
+            self.pipe -= seg.end - seg.start
+        seg.retransmitted = True
+        self.stats.retransmitted_segments += 1
+        self._transmit(seg, now)
 
     def _first_lost(self) -> Segment:
         segs = self._segs
@@ -397,13 +416,8 @@ class TcpConnection:
         self._recover_flight = max(self.nxt - self.una, 1)
         self._prr(delivered_bytes)
         if head.lost:  # the fast retransmit goes out whatever the window (ns-3, Linux)
-            head.lost = False
-            head.retransmitted = True
-            self._lost_pending -= 1
-            self.stats.retransmitted_segments += 1
-            self._transmit(head, now)
-            if self.config.rearm_rto_on_head_resend:
-                self._arm_rto_restart(now)
+            self._retransmit(head, now)
+            self._arm_rto_restart(now)
 
     def _mark_lost(self, seg: Segment) -> None:
         seg.lost = True

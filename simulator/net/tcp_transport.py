@@ -22,7 +22,8 @@ import simpy
 
 from simulator.net.config import TcpConfig
 from simulator.net.link import Link
-from simulator.net.tcp import EventQueue, TcpConnection
+from simulator.net.tcp import EventQueue
+from simulator.net.tcp_ns3 import connection_type
 from simulator.net.wakeup import Wakeup
 
 if TYPE_CHECKING:
@@ -76,8 +77,8 @@ class AgentStreams:
     def __init__(self, driver: TcpDriver, config: TcpConfig, uplink: Link, downlink: Link) -> None:
         self.driver = driver
         rtt = handshake_rtt_s(uplink, downlink, config.header_bytes)
-        self.up = TcpConnection(driver.queue, config, uplink, downlink, self._copy_arrived, rtt)
-        self.down = TcpConnection(driver.queue, config, downlink, uplink, self._ack_arrived, rtt)
+        self.up = connection_type(config)(driver.queue, config, uplink, downlink, self._copy_arrived, rtt)
+        self.down = connection_type(config)(driver.queue, config, downlink, uplink, self._ack_arrived, rtt)
         self._on_copy: Callable[[Any, float], None] | None = None
 
     def connect(self, on_copy: Callable[[Any, float], None]) -> None:

@@ -13,7 +13,9 @@ reference_data/ns3_extra_runs.json: one ns-3 run of a lossy case moves by up to 
   handful of keyframes moves by that much with one keyframe more or less);
 - most keyframes waiting at the edge (created, not yet acknowledged): within 15 % (at least 1).
 
-ns-3 3.44 has no restart after idle, so the model runs with `restart_after_idle: false` here.
+The model runs with ns-3's loss-recovery rules (`stack: ns3`, `tcp_ns3`) and without restart
+after idle, which ns-3 3.44 lacks. The NewReno and classic-recovery runs (reference_data/
+ns3_variants.json, per keyframe, from benchmarks/ns3_reference_runs.py) are compared the same way.
 """
 
 import json
@@ -23,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from simulator.net.config import TcpConfig
+from simulator.net.config import CongestionControl, Recovery, TcpConfig, TcpStack
 from simulator.net.tcp_cc import mathis_goodput_bps
 from simulator.net.tcp_workload import KeyframeStreamCase, KeyframeTimes, run_keyframe_stream, stream_metrics
 from simulator.paths import shared_data_dir
@@ -45,10 +47,13 @@ def case_name(rate_mbps: float, delay_ms: float, loss: float) -> str:
     return f"r{rate_mbps:g}_d{delay_ms:g}_l{loss:g}"
 
 
-def validation_config() -> TcpConfig:
-    """The settings of the reference runs (ns3ref.py): CUBIC with SACK, MSS 1448, 1 MB buffers,
-    min RTO 200 ms, delayed ACK 2 segments / 40 ms, initial window 10, no restart after idle."""
-    return TcpConfig(restart_after_idle=False)
+def validation_config(congestion_control: CongestionControl = CongestionControl.CUBIC,
+                      recovery: Recovery = Recovery.PRR) -> TcpConfig:
+    """The settings of the reference runs (ns3ref.py): CUBIC (or NewReno) with SACK, MSS 1448, 1 MB
+    buffers, min RTO 200 ms, delayed ACK 2 segments / 40 ms, initial window 10, no restart after
+    idle, and ns-3's loss-recovery rules (`tcp_ns3`)."""
+    return TcpConfig(restart_after_idle=False, stack=TcpStack.NS3, congestion_control=congestion_control,
+                     recovery=recovery)
 
 
 def created_times() -> list[list[float]]:
@@ -57,6 +62,46 @@ def created_times() -> list[list[float]]:
 
 
 EXTRA_RUNS = Path(__file__).parent / "reference_data" / "ns3_extra_runs.json"
+VARIANT_RUNS = Path(__file__).parent / "reference_data" / "ns3_variants.json"  # benchmarks/ns3_reference_runs.py
+CUBIC_PRR = "cubic_prr"  # the shared reference grid's variant (ns-3's defaults)
+VARIANTS = {  # name: (congestion control, recovery): ns-3's TcpNewReno / TcpCubic, TcpPrrRecovery / TcpClassicRecovery
+    CUBIC_PRR: (CongestionControl.CUBIC, Recovery.PRR),
+    "newreno_prr": (CongestionControl.NEWRENO, Recovery.PRR),
+    "newreno_classic": (CongestionControl.NEWRENO, Recovery.CLASSIC),
+    "cubic_classic": (CongestionControl.CUBIC, Recovery.CLASSIC),
+}
+
+
+def variant_grid() -> list[tuple[str, float, float, float]]:
+    """(variant, Mbit/s, delay ms, loss) of the cases in reference_data/ns3_variants.json."""
+    cases = set()
+    for name in json.loads(VARIANT_RUNS.read_text())["runs"]:
+        variant, rest = name.split("_r", 1)
+        rate, delay, loss = rest.rsplit("_run", 1)[0].split("_")
+        cases.add((variant, float(rate), float(delay[1:]), float(loss[1:])))
+    return sorted(cases)
+
+
+def ns3_variant_runs(variant: str, rate_mbps: float, delay_ms: float, loss: float) -> list[dict]:
+    """ns-3's metrics per run of a variant, from the per-keyframe times in ns3_variants.json."""
+    raw = json.loads(VARIANT_RUNS.read_text())["runs"]
+    prefix = f"{variant}_{case_name(rate_mbps, delay_ms, loss)}_run"
+    created = created_times()
+    runs = []
+    for name in sorted(k for k in raw if k.startswith(prefix)):
+        times = KeyframeTimes()
+        for agent, created_s in enumerate(created):
+            for seq, t in enumerate(created_s):
+                recv, acked = raw[name]["recv_1e-4s"][agent][seq], raw[name]["acked_1e-4s"][agent][seq]
+                times.agent.append(agent)
+                times.seq.append(seq)
+                times.created_s.append(t)
+                times.recv_s.append(recv / 1e4 if recv >= 0 else float("nan"))
+                times.acked_s.append(acked / 1e4 if acked >= 0 else float("nan"))
+        runs.append(stream_metrics(times))
+    if not runs:
+        raise KeyError(f"no ns-3 runs of {prefix}* in {VARIANT_RUNS}")
+    return runs
 
 
 def ns3_runs(rate_mbps: float, delay_ms: float, loss: float) -> list[dict]:
@@ -69,9 +114,12 @@ def ns3_runs(rate_mbps: float, delay_ms: float, loss: float) -> list[dict]:
     return runs
 
 
-def ns3_metrics(rate_mbps: float, delay_ms: float, loss: float) -> dict:
+def ns3_metrics(rate_mbps: float, delay_ms: float, loss: float, variant: str = CUBIC_PRR) -> dict:
     """The mean over ns-3's runs, with each metric's spread (max - min) under `<metric>_spread`."""
-    runs = ns3_runs(rate_mbps, delay_ms, loss)
+    if variant == CUBIC_PRR:
+        runs = ns3_runs(rate_mbps, delay_ms, loss)
+    else:
+        runs = ns3_variant_runs(variant, rate_mbps, delay_ms, loss)
     out: dict = {"runs": len(runs)}
     for k in runs[0]:
         values = [float(r[k]) for r in runs]
@@ -110,6 +158,7 @@ class CaseComparison:
     loss: float
     ns3: dict
     model: dict
+    variant: str = CUBIC_PRR
 
     @property
     def single_digit(self) -> bool:
@@ -140,10 +189,10 @@ class CaseComparison:
         return min(float(self.rate_mbps), mathis_goodput_bps(MSS_BYTES, rtt, self.loss) / 1e6)
 
 
-def compare(rate_mbps: float, delay_ms: float, loss: float, seeds: int = 5) -> CaseComparison:
+def compare(rate_mbps: float, delay_ms: float, loss: float, seeds: int = 5, variant: str = CUBIC_PRR) -> CaseComparison:
     return CaseComparison(
-        rate_mbps, delay_ms, loss, ns3_metrics(rate_mbps, delay_ms, loss),
-        model_metrics(rate_mbps, delay_ms, loss, seeds, validation_config()),
+        rate_mbps, delay_ms, loss, ns3_metrics(rate_mbps, delay_ms, loss, variant),
+        model_metrics(rate_mbps, delay_ms, loss, seeds, validation_config(*VARIANTS[variant])), variant,
     )
 
 
@@ -155,7 +204,7 @@ def table_rows(cases: list[CaseComparison]) -> list[dict]:
     rows = []
     for c in cases:
         rows.append({
-            "rate_mbps": c.rate_mbps, "delay_ms": c.delay_ms, "loss": c.loss,
+            "variant": c.variant, "rate_mbps": c.rate_mbps, "delay_ms": c.delay_ms, "loss": c.loss,
             "ns3_runs": c.ns3["runs"], "ns3_received_by_60s": c.ns3["received_by_60s"],
             "ns3_received_by_60s_spread": c.ns3["received_by_60s_spread"],
             "model_received_by_60s": c.model["received_by_60s"],
@@ -173,23 +222,30 @@ def markdown_table(rows: list[dict], seeds: int) -> str:
         return "–" if isinstance(x, float) and math.isnan(x) else f"{x:.3g}"
 
     passed = sum(r["passed"] for r in rows)
+    variants = sorted({r["variant"] for r in rows})
+    by_variant = variants != [CUBIC_PRR]
+    if by_variant:
+        sources = "`simulator/net/reference_data/ns3_variants.json` (`benchmarks/ns3_reference_runs.py`)"
+    else:
+        sources = "`../shared/tools/ns3_tcp_reference` and `simulator/net/reference_data/ns3_extra_runs.json`"
     lines = [
-        f"# slamsim's TCP model against ns-3 3.44 ({passed} of {len(rows)} cases within the criteria)",
+        f"# slamsim's TCP model against ns-3 3.44: {', '.join(variants)} "
+        f"({passed} of {len(rows)} cases within the criteria)",
         "",
-        f"Model: mean of {seeds} seeds (1 without loss: nothing is random then); ns-3: mean of its runs "
-        "(`../shared/tools/ns3_tcp_reference` and `simulator/net/reference_data/ns3_extra_runs.json`; "
-        "the spread of its runs in brackets). Criteria in `simulator/net/tcp_validation.py`. "
-        "Regenerate: `pytest benchmarks/bench_tcp.py -m bench -s -k grid`.",
+        f"Model (`stack: ns3`): mean of {seeds} seeds (1 without loss: nothing is random then); ns-3: mean of "
+        f"its runs ({sources}; the spread of its runs in brackets). Criteria in "
+        "`simulator/net/tcp_validation.py`. Regenerate: `pytest benchmarks/bench_tcp.py -m bench -s -k grid`.",
         "",
-        "| Mbit/s | delay ms | loss | KF by 60 s ns-3 / model | goodput Mbit/s ns-3 / model (Mathis) "
-        "| p50 s ns-3 / model | max waiting ns-3 / model | ok |",
-        "|---|---|---|---|---|---|---|---|",
+        ("| variant " if by_variant else "") + "| Mbit/s | delay ms | loss | KF by 60 s ns-3 / model "
+        "| goodput Mbit/s ns-3 / model (Mathis) | p50 s ns-3 / model | max waiting ns-3 / model | ok |",
+        ("|---" if by_variant else "") + "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         checks = (("n", r["count_ok"]), ("l", r["latency_ok"]), ("w", r["waiting_ok"]))
         flags = "".join(name for name, ok in checks if not ok)
         lines.append(
-            f"| {r['rate_mbps']:g} | {r['delay_ms']:g} | {r['loss'] * 100:g} % "
+            (f"| {r['variant']} " if by_variant else "")
+            + f"| {r['rate_mbps']:g} | {r['delay_ms']:g} | {r['loss'] * 100:g} % "
             f"| {fmt(r['ns3_received_by_60s'])} (±{fmt(r['ns3_received_by_60s_spread'] / 2)}) / "
             f"{fmt(r['model_received_by_60s'])} "
             f"| {fmt(r['ns3_goodput_mbps'])} / {fmt(r['model_goodput_mbps'])} ({fmt(r['mathis_mbps'])}) "

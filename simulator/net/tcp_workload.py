@@ -15,6 +15,7 @@ import numpy as np
 from simulator.net.config import LinkConfig, TcpConfig
 from simulator.net.link import Link
 from simulator.net.tcp import EventQueue, TcpConnection
+from simulator.net.tcp_ns3 import connection_type
 
 TCPROS_LENGTH_PREFIX_BYTES = 4
 
@@ -79,13 +80,13 @@ def run_keyframe_stream(case: KeyframeStreamCase, tcp: TcpConfig) -> KeyframeTim
             if np.isnan(out.acked_s[row]):
                 out.acked_s[row] = t_s
 
-        down = TcpConnection(queue, tcp, downlink, uplink, acked, rtt0)
+        down = connection_type(tcp)(queue, tcp, downlink, uplink, acked, rtt0)
 
         def received(row: int, t_s: float, down: TcpConnection = down) -> None:
             out.recv_s[row] = t_s
             down.write(t_s, case.ack_bytes, row)
 
-        ups.append(TcpConnection(queue, tcp, uplink, downlink, received, rtt0))
+        ups.append(connection_type(tcp)(queue, tcp, uplink, downlink, received, rtt0))
         for seq, t in enumerate(created):
             row = len(out.agent)
             out.agent.append(agent)

@@ -4,9 +4,10 @@ Karn's rule, restart after idle, and reliable in-order delivery under loss, jitt
 import numpy as np
 import pytest
 
-from simulator.net.config import CongestionControl, LinkConfig, TcpConfig
+from simulator.net.config import CongestionControl, LinkConfig, TcpConfig, TcpStack
 from simulator.net.link import Fate, Link
-from simulator.net.tcp import EventQueue, TcpConnection
+from simulator.net.tcp import EventQueue
+from simulator.net.tcp_ns3 import connection_type
 
 MSS = 1448
 
@@ -30,7 +31,8 @@ class DroppingLink(Link):
 def connection(up: Link, down: Link, config: TcpConfig | None = None, rtt: float | None = 0.1):
     q = EventQueue()
     delivered: list[tuple[object, float]] = []
-    conn = TcpConnection(q, config or TcpConfig(), up, down, lambda m, t: delivered.append((m, t)), rtt)
+    config = config or TcpConfig()
+    conn = connection_type(config)(q, config, up, down, lambda m, t: delivered.append((m, t)), rtt)
     return q, conn, delivered
 
 
@@ -126,9 +128,10 @@ def test_restart_after_idle_halves_the_window_per_idle_rto(restart):
         assert conn.w.cwnd == grown
 
 
+@pytest.mark.parametrize("stack", list(TcpStack))
 @pytest.mark.parametrize("cc", list(CongestionControl))
 @pytest.mark.parametrize("seed", [1, 2, 3])
-def test_every_message_arrives_once_in_order_under_loss_jitter_and_a_small_queue(cc, seed):
+def test_every_message_arrives_once_in_order_under_loss_jitter_and_a_small_queue(stack, cc, seed):
     up = Link(
         LinkConfig.model_validate({
             "bandwidth_mbps": 5, "delay_ms": 30, "jitter_ms": 20, "queue": {"packets": 20},
@@ -137,7 +140,7 @@ def test_every_message_arrives_once_in_order_under_loss_jitter_and_a_small_queue
         seed, "up", 1e4,
     )
     down = Link(LinkConfig(delay_ms=30, jitter_ms=25, loss={"model": "bernoulli", "rate": 0.05}), seed, "down", 1e4)
-    q, conn, delivered = connection(up, down, TcpConfig(congestion_control=cc))
+    q, conn, delivered = connection(up, down, TcpConfig(congestion_control=cc, stack=stack))
     rng = np.random.default_rng(seed)
     t = 0.0
     for i in range(60):
