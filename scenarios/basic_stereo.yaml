@@ -1,12 +1,14 @@
-# A stereo robot beside an RGB-D one in the basic scene (issue 19): both drive the lead route of
-# basic_2agents from the same start, agent 0 with the 640x480 RGB-D camera (the same frames as
-# basic_2agents' agent 0), agent 1 with EuRoC's stereo camera (752x480 grey, 0.110 m baseline, preset
-# euroc) at the same 10 Hz, rendered at one sample per pixel (2 x 2 costs 4x the rendering). Unconstrained
-# network as basic_2agents.
+# A stereo robot beside an RGB-D one in the basic scene (issue 19): both drive basic_2agents' lead route
+# from the same start for its whole 150 s (one full lap of the corridor ring and back into the first
+# corridor), agent 0 with the 640x480 RGB-D camera (the same frames as basic_2agents' agent 0), agent 1 with
+# EuRoC's stereo camera (752x480 grey, 0.110 m baseline, preset euroc) at the same 10 Hz, rendered at one
+# sample per pixel (2 x 2 costs 4x the rendering; the stereo pairs took 22 min on 2 cores at load 10-16).
+# Unconstrained network as basic_2agents. benchmarks/bench_stereo.py runs both frontends alone over these
+# frames.
 name: basic_stereo
 seed: 1
 source: world
-duration_s: 60.0
+duration_s: 150.0
 drain_s: 30.0
 world:
   scene: basic

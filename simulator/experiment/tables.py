@@ -69,18 +69,23 @@ def _scene_of(label: str) -> str:
 
 
 def table_4(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRef]:
-    columns = ["source", "run", "agent", "camera", "frames_lost", "keyframes", "ape_edge_m", "ape_cloud_m"]
+    columns = ["source", "run", "agent", "camera", "frames_lost", "keyframes", "ape_edge_m", "ape_cloud_m",
+               "ape_edge_vs_rgbd"]
     ours = []
     for sweep in of_experiment(sweeps, "stereo"):
         for _, row in sweep.done.iterrows():
             label = str(row.get(sweep.x, row["scenario"]))
-            for i in range(16):
-                if _value(row, f"agent{i}_keyframes_generated") is None:
-                    continue
+            agents = [i for i in range(16) if _value(row, f"agent{i}_keyframes_generated") is not None]
+            rgbd_edge = [_value(row, f"agent{i}_ape_rmse_edge_m") for i in agents
+                         if _value(row, f"agent{i}_camera_type") == "rgbd"]
+            for i in agents:
                 lost, keyframes = _value(row, f"agent{i}_frames_lost"), _value(row, f"agent{i}_keyframes_generated")
-                ours.append(("ours", label, i, _value(row, f"agent{i}_camera_type"),
-                             None if lost is None else int(lost), int(keyframes),
-                             _value(row, f"agent{i}_ape_rmse_edge_m"), _value(row, f"agent{i}_ape_rmse_cloud_m")))
+                camera, edge = _value(row, f"agent{i}_camera_type"), _value(row, f"agent{i}_ape_rmse_edge_m")
+                # a stereo robot beside an RGB-D one on the same route: its edge APE as a multiple of theirs
+                ratio = edge / rgbd_edge[0] if camera == "stereo" and edge is not None and rgbd_edge and rgbd_edge[
+                    0] else None
+                ours.append(("ours", label, i, camera, None if lost is None else int(lost), int(keyframes), edge,
+                             _value(row, f"agent{i}_ape_rmse_cloud_m"), ratio))
     ours_frame = pd.DataFrame(ours, columns=columns)
     paper_columns = ["method", "mh01_m", "mh02_m", "mh03_m", "overall_m"]
     paper = pd.DataFrame(PAPER_TABLE_4, columns=paper_columns)
@@ -88,7 +93,9 @@ def table_4(sweeps: list[SweepData], out: Path, notes: Notes) -> list[FigureRef]
     text += ("The paper's Table 4 runs EuRoC Machine Hall MH_01-03; those sequences are not available here. "
              "Ours: the 95-pair clip of EuRoC V1_01_easy (scored in the body frame, as its ground truth is "
              "given; the drone stands on the floor in the clip, so its APE is not comparable to a whole "
-             "sequence's) and rendered stereo and RGB-D robots on the same route of the basic scene.\n\n")
+             "sequence's) and rendered stereo and RGB-D robots on the same route of the basic scene "
+             "(`ape_edge_vs_rgbd`: the stereo robot's edge APE over the RGB-D robot's in the same run; issue 19 "
+             "asks for at most 1.5).\n\n")
     text += "## Ours\n\n"
     if ours_frame.empty:
         text += "_n/a: no stereo sweep results._\n"

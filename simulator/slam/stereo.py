@@ -9,13 +9,23 @@ Per frame (`match_stereo`, after Mur-Artal & Tardos 2017, `Frame::ComputeStereoM
    (TH_HIGH + TH_LOW) / 2).
 2. Sub-pixel refinement at the left feature's pyramid level: an 11x11 window around the left feature, each
    intensity taken relative to its centre pixel, slides +-5 px along the row of the right image around the
-   match; the sum of absolute differences (SAD) is minimal at an inner offset or the match is dropped, and a
-   parabola through the minimum and its two neighbours gives the sub-pixel offset (dropped beyond +-1 px).
+   match; the sum of absolute differences (SAD) is minimal at an inner offset or the match is dropped. The
+   sub-pixel offset around that minimum (`Subpixel`): by default the least-squares fit of the left window to
+   the right row linearly interpolated between the neighbouring columns (exact on whole-pixel shifts; 0.11 px
+   median error on a rendered pair against the renderer's depth), or ORB-SLAM2's parabola through the
+   minimum SAD and its two neighbours (0.1-0.2 px even on whole-pixel shifts, since the SAD is neither a
+   parabola nor symmetric around its minimum; 0.22 px on the rendered pair). Offsets beyond +-1 px are
+   dropped.
 3. Matches whose SAD exceeds 1.5 x 1.4 x the median SAD of the frame are dropped (outliers).
 
-Depth = fx * baseline / disparity. Unlike ORB-SLAM2, which keeps depths beyond its "close" threshold (about
-40 baselines) and treats those points as monocular, this frontend has no monocular points: a depth beyond
-`max_depth_baselines` baselines (or outside the frontend's depth range) is no depth.
+Depth = fx * baseline / disparity, kept over the frontend's whole depth range (`max_depth_m`, 8 m by default,
+as an RGB-D camera's) unless `max_depth_baselines` cuts it shorter. ORB-SLAM2 keeps depths only up to its
+"close" threshold (about 40 baselines: 4.4 m on EuRoC's rig) for new map points and makes the farther ones
+map points by triangulation between keyframes; this frontend has no triangulation, and it needs no cut:
+tracking weighs a depth through its disparity residual bf/z_pred - bf/z_meas [px] (`slam.pose`), whose
+sigma in pixels is the same at every depth, i.e. sigma_z = z^2 sigma_d / (b f): a far point constrains the
+pose by as much as its disparity is worth. (On the 60 s basic route, the cut at 40 baselines alone gives
+2x the APE of the whole range: README "Stereo cameras".)
 
 A keyframe also carries a dense depth image for the cloud's occupancy map and keyframe points
 (`dense_depth_m`): OpenCV's semi-global matching (3 paths) at half resolution, left-right checked, the
@@ -27,6 +37,7 @@ packet's camera model.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import TYPE_CHECKING
 
 import cv2
@@ -42,6 +53,13 @@ if TYPE_CHECKING:
     from simulator.slam.frontend import TrackingWork
 
 
+class Subpixel(StrEnum):
+    """How the sub-pixel disparity is found around the integer SAD minimum."""
+
+    SAD_PARABOLA = "sad_parabola"  # ORB-SLAM2: a parabola through the SAD at the minimum and its neighbours
+    INTERPOLATED_SSD = "interpolated_ssd"  # least squares against the linearly interpolated right row (exact)
+
+
 @dataclass(frozen=True)
 class StereoMatchConfig:
     """ORB-SLAM2's constants of its stereo matching (Frame.cc, ORBmatcher.h)."""
@@ -52,7 +70,9 @@ class StereoMatchConfig:
     sad_search_px: int = 5  # slide +-5 px along the row
     outlier_factor: float = 1.5 * 1.4  # SAD beyond this x the median is an outlier
     min_depth_baselines: float = 1.0  # disparities below fx (depth above one baseline)
-    max_depth_baselines: float = 40.0  # farther depths are dropped (ORB-SLAM2's close/far threshold: 35-40 b)
+    max_depth_baselines: float | None = None  # if given, farther depths are dropped (ORB-SLAM2's close: 35-40 b)
+    dense_max_depth_baselines: float = 40.0  # the keyframe's dense depth: SGBM at half resolution is coarser
+    subpixel: Subpixel = Subpixel.INTERPOLATED_SSD
     dense_scale: float = 0.5  # dense matching resolution (keyframes only)
     dense_disparities: int = 64  # at dense_scale: full-resolution disparities up to 128 px
     dense_block_px: int = 5
@@ -160,7 +180,7 @@ def match_stereo(
         s = scales[level]
         found, u_r, best = _refine_at_level(
             left.uv[i].astype(np.float64) / s, right.uv[j, 0].astype(np.float64) / s,
-            left_pyramid.level(int(level)), right_pyramid.level(int(level)), w, L,
+            left_pyramid.level(int(level)), right_pyramid.level(int(level)), w, L, config.subpixel,
         )
         windows += len(i) * (2 * L + 1)
         i, u_r, best = i[found], u_r[found] * s, best[found]
@@ -180,7 +200,8 @@ def match_stereo(
 
 
 def _refine_at_level(
-    uv_left: np.ndarray, u_right0: np.ndarray, left: np.ndarray, right: np.ndarray, w: int, L: int
+    uv_left: np.ndarray, u_right0: np.ndarray, left: np.ndarray, right: np.ndarray, w: int, L: int,
+    subpixel: Subpixel,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """SAD search at one pyramid level (coordinates scaled to it): (found, sub-pixel right column, best SAD)."""
     m = len(uv_left)
@@ -211,10 +232,13 @@ def _refine_at_level(
     inc = np.argmin(dists, axis=1)  # the first minimum, as a strict < scan
     inner = (inc > 0) & (inc < 2 * L)
     k = np.flatnonzero(inner)
-    d1, d2, d3 = dists[k, inc[k] - 1], dists[k, inc[k]], dists[k, inc[k] + 1]
-    denom = 2.0 * (d1 + d3 - 2.0 * d2)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        delta = (d1 - d3) / denom
+    if subpixel == Subpixel.INTERPOLATED_SSD:
+        delta = _interpolated_ssd_offset(patch_l[k], strip[k], inc[k], w)
+    else:
+        d1, d2, d3 = dists[k, inc[k] - 1], dists[k, inc[k]], dists[k, inc[k] + 1]
+        denom = 2.0 * (d1 + d3 - 2.0 * d2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            delta = (d1 - d3) / denom
     ok = np.isfinite(delta) & (np.abs(delta) <= 1.0)
     k, delta = k[ok], delta[ok]
     target = idx[k]
@@ -222,6 +246,36 @@ def _refine_at_level(
     u_out[target] = su_r[target] + (inc[k] - L) + delta
     best_out[target] = dists[k, inc[k]]
     return found, u_out, best_out
+
+
+def _interpolated_ssd_offset(patch_l: np.ndarray, strip: np.ndarray, inc: np.ndarray, w: int) -> np.ndarray:
+    """Sub-pixel offset in [-1, 1] around the integer minimum `inc` that minimises the sum of squared
+    differences between the left window and the right row linearly interpolated between neighbouring columns,
+    both windows taken relative to their mean (a brightness offset between the cameras cancels). On each side
+    the interpolated window is Q0 + t (Q+-1 - Q0), t in [0, 1], so the cost is a quadratic in t with a
+    closed-form minimum; the side with the lower cost wins. Exact where the right image is the left shifted
+    by a whole pixel (Q0 = P: offset 0) or by a linearly interpolated fraction."""
+    n, side = len(inc), 2 * w + 1
+    cols = inc[:, None] + np.arange(-1, side + 1)  # the windows at inc-1, inc, inc+1 share these columns
+    band = np.take_along_axis(strip, np.broadcast_to(cols[:, None, :], (n, side, side + 2)), axis=2).astype(np.float64)
+    q = np.stack([band[:, :, o : o + side] for o in range(3)], axis=1).reshape(n, 3, -1)  # Q-1, Q0, Q+1
+    q -= q.mean(axis=2, keepdims=True)
+    p = patch_l.reshape(n, -1).astype(np.float64)
+    p -= p.mean(axis=1, keepdims=True)
+    e0 = q[:, 1] - p
+    best_cost = (e0 * e0).sum(axis=1)
+    delta = np.zeros(n)
+    for sign, neighbour in ((-1.0, 0), (1.0, 2)):
+        g = q[:, neighbour] - q[:, 1]
+        gg = (g * g).sum(axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.clip(-(e0 * g).sum(axis=1) / gg, 0.0, 1.0)
+        t = np.where(gg > 0, t, 0.0)
+        cost = ((e0 + t[:, None] * g) ** 2).sum(axis=1)
+        better = cost < best_cost
+        best_cost = np.where(better, cost, best_cost)
+        delta = np.where(better, sign * t, delta)
+    return delta
 
 
 def dense_depth_m(left: np.ndarray, right: np.ndarray, camera: StereoCamera, min_depth_m: float, max_depth_m: float,
@@ -242,7 +296,7 @@ def dense_depth_m(left: np.ndarray, right: np.ndarray, camera: StereoCamera, min
     disparity_16 = sgbm.compute(small_l, small_r)  # fixed point, 1/16 px; negative = invalid
     disparity = np.where(disparity_16 > 0, disparity_16.astype(np.float32) / (16.0 * s), 0.0)
     depth = camera.depth_m(disparity).astype(np.float32)
-    far = min(max_depth_m, config.max_depth_baselines * camera.baseline_m)
+    far = min(max_depth_m, config.dense_max_depth_baselines * camera.baseline_m)
     depth[(depth < min_depth_m) | (depth > far)] = 0.0
     full = cv2.resize(depth, (w, h), interpolation=cv2.INTER_NEAREST)
     return np.ascontiguousarray(full, dtype=np.float32), size[0] * size[1] * config.dense_disparities
@@ -273,7 +327,9 @@ class StereoKeypoints:
         self.config = config
         self.scale_factor = frontend.orb_scale_factor
         self.min_depth_m = frontend.min_depth_m
-        self.max_depth_m = min(frontend.max_depth_m, config.max_depth_baselines * camera.baseline_m)
+        self.max_depth_m = frontend.max_depth_m
+        if config.max_depth_baselines is not None:
+            self.max_depth_m = min(self.max_depth_m, config.max_depth_baselines * camera.baseline_m)
         self._extractor = OrbExtractor(frontend)  # the same ORB settings on the right image
 
     def measure(self, feats: Features, images: SensorImages, work: TrackingWork) -> _StereoFrameDepth:

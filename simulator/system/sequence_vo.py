@@ -14,7 +14,7 @@ from simulator.camera import CameraIntrinsics
 from simulator.slam.frontend import FrameResult, Frontend
 from simulator.slam.frontend_config import FrontendConfig
 from simulator.slam.keyframe import Keyframe
-from simulator.slam.stereo import StereoKeypoints
+from simulator.slam.stereo import StereoKeypoints, StereoMatchConfig
 from simulator.world.euroc import StereoFrame, StereoSequence
 from simulator.world.sequences import Sequence, open_sequence
 from simulator.world.tum import RgbdFrame, TumSequence, format_tum_line, write_tum_trajectory
@@ -91,17 +91,19 @@ class VoResult:
 
 
 def frontend_for_sequence(
-    seq: Sequence, config: FrontendConfig, agent_id: int = 0, initial_pose: np.ndarray | None = None
+    seq: Sequence, config: FrontendConfig, agent_id: int = 0, initial_pose: np.ndarray | None = None,
+    stereo_match: StereoMatchConfig | None = None,
 ) -> Frontend:
     """A Frontend with the sequence's camera (intrinsics, distortion, rolling shutter) and mount; for a stereo
-    sequence, keypoint depths from its rectified pair and the depth residuals weighted by its real baseline."""
+    sequence, keypoint depths from its rectified pair (`stereo_match`) and the depth residuals weighted by its
+    real baseline."""
     if initial_pose is None:
         initial_pose = seq.base_T_cam if seq.base_T_cam is not None else np.eye(4)
     if isinstance(seq, StereoSequence):
         config = config.model_copy(update={"depth_baseline_m": seq.camera.baseline_m})
         return Frontend(
             config, seq.intrinsics, agent_id=agent_id, initial_pose=initial_pose,
-            keypoint_depth=StereoKeypoints(config, seq.camera),
+            keypoint_depth=StereoKeypoints(config, seq.camera, stereo_match or StereoMatchConfig()),
         )
     return Frontend(
         config, seq.intrinsics, agent_id=agent_id, initial_pose=initial_pose, distortion=seq.distortion,
@@ -126,6 +128,7 @@ def run_vo(
     keep_keyframes: bool = False,
     agent_id: int = 0,
     frame_indices: list[int] | None = None,
+    stereo_match: StereoMatchConfig | None = None,
 ) -> VoResult:
     """Track the associated frames of a sequence: all of them, the first `max_frames`, or exactly
     `frame_indices` (in that order; e.g. every other frame for 15 Hz input, or the frames a real-time edge
@@ -134,7 +137,8 @@ def run_vo(
     the tracked list."""
     config = config or FrontendConfig()
     seq = open_sequence(sequence_dir) if intrinsics is None else TumSequence(sequence_dir, intrinsics=intrinsics)
-    frontend = frontend_for_sequence(seq, config, agent_id=agent_id, initial_pose=initial_pose)
+    frontend = frontend_for_sequence(seq, config, agent_id=agent_id, initial_pose=initial_pose,
+                                     stereo_match=stereo_match)
     if frame_indices is None:
         frame_indices = list(range(len(seq) if max_frames is None else min(max_frames, len(seq))))
     n = len(frame_indices)

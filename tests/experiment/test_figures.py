@@ -210,7 +210,8 @@ def test_stereo_results_fill_table4_beside_the_papers_rows(tmp_path):
         ("basic_stereo", agents(("rgbd", 0, 110, 0.02, 0.03), ("stereo", 0, 105, 0.025, None)))])
     make_figures(tmp_path)
     table4 = (tmp_path / "tables/table4_stereo.md").read_text()
-    assert "| v101_stereo_cloud | 0 | stereo | 0 | 15 | 0.0009 | 0.0006 |" in table4
-    assert "| basic_stereo | 1 | stereo | 0 | 105 | 0.0250 | - |" in table4
+    assert "| v101_stereo_cloud | 0 | stereo | 0 | 15 | 0.0009 | 0.0006 | - |" in table4
+    assert "| basic_stereo | 0 | rgbd | 0 | 110 | 0.0200 | 0.0300 | - |" in table4
+    assert "| basic_stereo | 1 | stereo | 0 | 105 | 0.0250 | - | 1.2500 |" in table4
     assert "| Proposed | 0.037 | 0.045 | 0.039 | 0.041 |" in table4 and "| ORB-SLAM3 stereo | 0.035 |" in table4
     assert "MH_01-03; those sequences are not available here" in table4
