@@ -5,7 +5,10 @@ Every point is a `PointTask` (a picklable mapping of the resolved scenario and i
 the top-level `execute_point`, which never raises: an exception becomes an `error.json` in the
 point's folder and a `failed` outcome, so one bad point does not stop the sweep. Results do not
 depend on the executor or the completion order (each run is seeded by its own config). With more
-than one worker the first point runs alone first, to fill the caches the others share.
+than one local worker, the caches the first point reads (rendered frames, frontend replays, the
+vocabulary) are filled first, by one worker with every core (renderer processes), and then every
+point runs in parallel; they read the same content-addressed entries the first point would have
+filled. (On Dask the first point runs alone first, as its workers cannot start renderer processes.)
 """
 
 import logging
@@ -86,6 +89,27 @@ def point_error_message(exc: Exception) -> str:
     return f"{type(exc).__name__}: {exc}"
 
 
+def warm_caches(task: PointTask) -> None:
+    """Fill the caches `task`'s run reads, without running it (nothing for a link-only run). A failure is
+    the point's to report when it runs (its error.json), so here it is only logged."""
+    from simulator.experiment.scenario import SourceKind, scenario_from_dict
+
+    try:
+        scenario = scenario_from_dict(task.raw, task.scenario_file)
+        if scenario.source is SourceKind.SYNTHETIC:
+            return
+        from simulator.system.slam_run import run_inputs  # here: it imports OpenCV and GTSAM
+
+        run_inputs(scenario, Path(task.scenario_file).parent)
+    except Exception as exc:  # the point itself fails with this error, or fills the caches as it runs
+        log.warning("point %d: caches not filled ahead: %s", task.index, point_error_message(exc))
+
+
+def warm_caches_in_worker(task: PointTask) -> None:
+    with running_point():
+        warm_caches(task)
+
+
 def execute_point_in_worker(task: PointTask) -> PointOutcome:
     """`execute_point` in a pool process: stopped by SIGTERM, the process exits once the point has
     unwound (its partial folder removed) instead of waiting for the next point."""
@@ -109,24 +133,32 @@ def run_serial(tasks: Iterable[PointTask], on_done: OnDone | None = None) -> lis
     return outcomes
 
 
+def _worker_pool(jobs: int) -> ProcessPoolExecutor:
+    context = multiprocessing.get_context("forkserver")
+    return ProcessPoolExecutor(
+        max_workers=jobs, mp_context=context, initializer=init_pool_worker, initargs=(os.getpid(),)
+    )
+
+
 def run_process_pool(tasks: list[PointTask], jobs: int, on_done: OnDone | None = None) -> list[PointOutcome]:
     """A local pool of `jobs` forkserver processes (no fork of a parent holding threads or SimPy state).
     A worker that dies (segfault, killed) marks its points failed; rerunning the sweep retries them."""
     outcomes: list[PointOutcome] = []
-    context = multiprocessing.get_context("forkserver")
-    pool = ProcessPoolExecutor(
-        max_workers=jobs, mp_context=context, initializer=init_pool_worker, initargs=(os.getpid(),)
-    )
+    pool = _worker_pool(jobs)
     try:
-        for batch in warm_first(tasks):
-            futures: dict[Future[PointOutcome], PointTask] = {pool.submit(execute_point_in_worker, t): t for t in batch}
-            for future in as_completed(futures):
-                task = futures[future]
-                try:
-                    outcome = future.result()
-                except BrokenProcessPool as exc:
-                    outcome = PointOutcome(task.index, "failed", error=f"worker process died: {exc}")
-                report(outcome, outcomes, on_done)
+        try:
+            pool.submit(warm_caches_in_worker, tasks[0]).result()  # in a worker: renderer processes, every core
+        except BrokenProcessPool:  # its worker died (the point will say how): a fresh pool for the points
+            pool.shutdown(wait=True)
+            pool = _worker_pool(jobs)
+        futures: dict[Future[PointOutcome], PointTask] = {pool.submit(execute_point_in_worker, t): t for t in tasks}
+        for future in as_completed(futures):
+            task = futures[future]
+            try:
+                outcome = future.result()
+            except BrokenProcessPool as exc:
+                outcome = PointOutcome(task.index, "failed", error=f"worker process died: {exc}")
+            report(outcome, outcomes, on_done)
     except BaseException:  # SIGINT / SIGTERM (or a bug): stop now, not after every queued point
         stop_pool(pool)
         raise
@@ -151,7 +183,7 @@ def stop_pool(pool: ProcessPoolExecutor) -> None:
 
 
 def warm_first(tasks: list[PointTask]) -> list[list[PointTask]]:
-    """The first point alone, then the rest: the first run fills the caches every point shares
+    """The first point alone, then the rest (Dask): the first run fills the caches every point shares
     (rendered frames, the frontend's keyframe replay), so parallel workers do not all compute them."""
     return [tasks[:1], tasks[1:]] if len(tasks) > 1 else [tasks]
 

@@ -5,6 +5,7 @@ import contextlib
 import logging
 import time
 from collections.abc import Generator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -202,16 +203,33 @@ def duplicate_rows(backend: CloudBackend, agent: int) -> int:
     return len(seqs) - len(set(seqs))
 
 
+@dataclass(frozen=True)
+class RunInputs:
+    """What a run reads from the caches: each agent's sequence, its frontend replay, the vocabulary."""
+
+    dirs: list[Path]
+    replays: list[FrontendReplay]
+    vocabulary: Vocabulary
+
+
+def run_inputs(spec: SystemSpec, base_dir: Path | None = None) -> RunInputs:
+    """The run's inputs, filled into the caches on first use (frames rendered, the frontend replayed,
+    the vocabulary trained): a sweep fills them once, ahead of its points (`executors.warm_caches`)."""
+    recorded = recorded_sequences(spec, base_dir)
+    dirs = agent_sequences(spec, recorded)
+    replays = frontend_replays(dirs, seeded_frontend_config(spec))
+    vocabulary = run_vocabulary(spec, recorded)  # every robot's frames, however many agents replay them
+    return RunInputs(dirs, replays, vocabulary)
+
+
 def run_slam_system(spec: SystemSpec, base_dir: Path | None = None, work_dir: Path | None = None) -> SimOutcome:
     """Edge agents on rendered (`spec.world`) or real (`spec.tum`) frames and the SLAM backend, over the
     links (or on one device, `mode: local`). `base_dir`: where the scenes start; trajectories and maps
     go into `work_dir` if given."""
     started = time.perf_counter()
-    recorded = recorded_sequences(spec, base_dir)
-    dirs = agent_sequences(spec, recorded)
-    replays = frontend_replays(dirs, seeded_frontend_config(spec))
-    vocabulary = run_vocabulary(spec, recorded)  # every robot's frames, however many agents replay them
-    run = SlamRun(spec, replays, vocabulary)
+    inputs = run_inputs(spec, base_dir)
+    dirs = inputs.dirs
+    run = SlamRun(spec, inputs.replays, inputs.vocabulary)
     end_s = run.run()
     agent_metrics, extra = write_outputs(run, dirs, work_dir, end_s, base_dir)
     if run.failure_cause:
