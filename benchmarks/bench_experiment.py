@@ -1,10 +1,10 @@
 """Sweep speed: the link-only bandwidth sweep (11 points) and the SLAM bandwidth sweep (11 points,
-2 agents, 60 s) with -j 2 into fresh folders, each after one warm-up pass (imports, OS page cache,
-and for the SLAM sweep the rendered frames and the frontend replay cache).
+2 agents, the scenario's 150 s) with -j 2 into fresh folders, each after one warm-up pass (imports, OS
+page cache, and for the SLAM sweep the rendered frames and the frontend replay cache).
 
 Run: .venv/bin/pytest benchmarks/bench_experiment.py -m bench -s   (writes results/bench/experiment.json)
 The SLAM benchmark is skipped when the world's frames are not cached yet unless SLAMSIM_BENCH_COLD=1
-(a cold first pass renders 2 x 600 frames and takes minutes).
+(a cold first pass renders 2 x 1,500 frames and takes minutes).
 """
 
 import json
@@ -20,7 +20,7 @@ from simulator.experiment.sweep_runner import run_sweep
 from simulator.paths import PROJECT_ROOT, cache_dir, results_dir
 
 SWEEPS = PROJECT_ROOT / "scenarios" / "sweeps"
-LIMITS_S = {"link_bandwidth": 60.0, "bandwidth": 180.0}  # warm, -j 2
+LIMITS_S = {"link_bandwidth": 60.0, "bandwidth": 360.0}  # warm, -j 2 (bandwidth: 150 s points, was 180 s at 60 s)
 
 
 def _timed_warm_sweep(name: str, tmp: Path) -> dict[str, float]:
@@ -51,6 +51,7 @@ def test_warm_link_only_bandwidth_sweep_with_two_jobs(tmp_path):
 
 
 @pytest.mark.bench
+@pytest.mark.timeout(1800)  # two passes of 11 points at 150 s (about 5 min each on a quiet machine)
 def test_warm_slam_bandwidth_sweep_with_two_jobs(tmp_path):
     frames = cache_dir() / "frames"
     if not os.environ.get("SLAMSIM_BENCH_COLD") and not (frames.is_dir() and any(frames.iterdir())):
