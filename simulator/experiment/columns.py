@@ -11,7 +11,7 @@ from operator import attrgetter
 
 import numpy as np
 
-from simulator.system.outcome import KeyframeRecord, QueueStep, RecordStatus, SimOutcome
+from simulator.system.outcome import QueueStep, RecordStatus, SimOutcome, UploadRecord
 
 TraceColumns = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # t_s, q, queue_bytes, fixed_bytes
 
@@ -68,12 +68,12 @@ class RecordColumns:
 
     @property
     def status(self) -> np.ndarray:
-        """KeyframeRecord.status for every record (RecordStatus values): acked, else dropped, else queued."""
+        """UploadRecord.status for every record (RecordStatus values): acked, else dropped, else queued."""
         dropped = np.where(np.isnan(self.dropped_s), RecordStatus.QUEUED.value, RecordStatus.DROPPED.value)
         return np.where(np.isnan(self.acked_s), dropped, RecordStatus.ACKED.value)
 
 
-def record_columns(records: list[KeyframeRecord]) -> RecordColumns:
+def record_columns(records: list[UploadRecord]) -> RecordColumns:
     rows = list(map(attrgetter(*_FIELDS), records))
     columns = [list(c) for c in zip(*rows, strict=True)] if rows else [[] for _ in _FIELDS]
     agent, seq, size, created, inserted, acked, dropped, reason, times, fates = columns

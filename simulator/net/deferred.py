@@ -23,7 +23,7 @@ from heapq import heappop, heappush
 
 import simpy
 
-from simulator.net.records import KeyframeRecord
+from simulator.net.records import UploadRecord
 from simulator.net.wakeup import Wakeup
 
 NETWORK_PRIORITY, TIMER_PRIORITY = 0, 2  # SimPy's NORMAL (1), the producer's, lies between
@@ -37,10 +37,10 @@ def agent_rank(agent: int) -> float:
 # The two kinds of entry, in one heap ordered by (time, creation order). Plain tuples, not NamedTuples:
 # a NamedTuple costs ~10x a tuple to build (one Python-level __new__ per ACK, +3 % of the instructions
 # of a link-only round trip); the kind is told by the length.
-AckAtEdge = tuple[float, int, KeyframeRecord, bool]
+AckAtEdge = tuple[float, int, UploadRecord, bool]
 """(at_s, order, record, corrupted): an ACK naming `record` reaches the edge (corrupted: the edge rejects it)."""
 
-CopyAtCloud = tuple[float, int, KeyframeRecord, bool, object, int, float | None]
+CopyAtCloud = tuple[float, int, UploadRecord, bool, object, int, float | None]
 """(at_s, order, record, corrupted, payload, attempt, deadline_s): a copy (the bytes as sent) of `attempt`
 reaches the cloud; `deadline_s` is the attempt's ACK deadline if its retransmission timer is decided on
 arrival, else None."""
@@ -72,7 +72,7 @@ class DeferredArrivals:
         self._order = itertools.count()
         self._wake_s = math.inf  # the earliest wake-up scheduled
 
-    def ack_on_the_way(self, at_s: float, record: KeyframeRecord, corrupted: bool) -> None:
+    def ack_on_the_way(self, at_s: float, record: UploadRecord, corrupted: bool) -> None:
         """The cloud sent an ACK for `record` that reaches the edge at `at_s`."""
         heappush(self.heap, (at_s, next(self._order), record, corrupted))
         if not self._quiet():
@@ -81,7 +81,7 @@ class DeferredArrivals:
     def add_copy(
         self,
         at_s: float,
-        record: KeyframeRecord,
+        record: UploadRecord,
         corrupted: bool,
         attempt: int,
         deadline_s: float | None,

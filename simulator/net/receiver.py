@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Protocol
 import simpy
 
 from simulator.net.link import CORRUPTED, DELIVERED
-from simulator.net.records import InboxStats, KeyframeRecord
+from simulator.net.records import InboxStats, UploadRecord
 from simulator.net.transport import MessageTransport
 
 if TYPE_CHECKING:
@@ -35,14 +35,14 @@ class CloudIngest(Protocol):
     (`ok`) or rejected (not `ok`: it failed to decode, e.g. corrupted on the link). The inbox then
     sends the ACK, or counts the copy as malformed and never ACKs it (the edge resends)."""
 
-    def ingest(self, record: KeyframeRecord, payload: object, corrupted: bool, inbox: "AgentInbox", /) -> None: ...
+    def ingest(self, record: UploadRecord, payload: object, corrupted: bool, inbox: "AgentInbox", /) -> None: ...
 
 
 class AckReceiver(Protocol):
     """Where an inbox's ACKs go: its agent's uploader (the arrivals it handles in time order,
     net.deferred.DeferredArrivals)."""
 
-    def ack_on_the_way(self, arrival_s: float, record: KeyframeRecord, corrupted: bool, /) -> None:
+    def ack_on_the_way(self, arrival_s: float, record: UploadRecord, corrupted: bool, /) -> None:
         """The cloud sent an ACK for `record` that reaches the edge at `arrival_s` (`corrupted`: with a
         flipped byte, which the edge rejects)."""
         ...
@@ -105,7 +105,7 @@ class AgentInbox:
         """Insertions of a seq that was already stored (0 unless the once-only rule broke)."""
         return len(self.stored_seqs) - len(set(self.stored_seqs))
 
-    def deliver(self, record: KeyframeRecord, payload: object, corrupted: bool, now: float) -> float | None:
+    def deliver(self, record: UploadRecord, payload: object, corrupted: bool, now: float) -> float | None:
         """A copy arrived at `now`. Returns when an intact ACK sent at once will reach the edge, else None."""
         self.stats.received += 1
         ingest = self._ingest
@@ -116,11 +116,11 @@ class AgentInbox:
         ingest.ingest(record, payload, corrupted, self)
         return None
 
-    def ingested(self, record: KeyframeRecord, ok: bool) -> None:
+    def ingested(self, record: UploadRecord, ok: bool) -> None:
         """The CloudIngest is done with a copy, now: inserted (`ok`) or rejected."""
         self._insert_once(record, ok, self.env.now)
 
-    def _insert_once(self, record: KeyframeRecord, ok: bool, now: float) -> float | None:
+    def _insert_once(self, record: UploadRecord, ok: bool, now: float) -> float | None:
         """Insert a good copy once and ACK it (re-ACK a duplicate), or count it as malformed (never
         ACKed: the edge resends). Returns when an intact ACK will reach the edge (None: no such ACK)."""
         stats = self.stats

@@ -1,4 +1,4 @@
-"""What the upload-acknowledge-release protocol leaves behind: one `KeyframeRecord` per keyframe,
+"""What the upload-acknowledge-release protocol leaves behind: one `UploadRecord` per keyframe,
 the counters of the edge (`UploaderStats`) and of the cloud (`InboxStats`), and the closed sets
 they use (offer outcomes, record statuses, drop reasons)."""
 
@@ -37,8 +37,8 @@ class DropReason(StrEnum):
     BLOCKED_AT_EDGE = "queue_full_blocked"  # system mode: tracking cannot wait, the keyframe is not kept
 
 
-class KeyframeRecord:
-    """Everything that happened to one keyframe, at the edge and at the cloud; one row of
+class UploadRecord:
+    """Everything that happened to one keyframe's upload, at the edge and at the cloud; one row of
     messages.parquet. The edge's fields (attempts, acked, dropped) and the cloud's (inserted) are
     written by each side's own code; the record is shared only so that the run can report both."""
 

@@ -41,7 +41,7 @@ from simulator.net.deferred import (
 )
 from simulator.net.link import CORRUPTED, DELIVERED, Fate
 from simulator.net.receiver import AgentInbox
-from simulator.net.records import ACCEPTED, BLOCKED, DROPPED, DropReason, KeyframeRecord, Offer, UploaderStats
+from simulator.net.records import ACCEPTED, BLOCKED, DROPPED, DropReason, Offer, UploaderStats, UploadRecord
 from simulator.net.transport import MessageTransport
 from simulator.net.wakeup import Wakeup
 
@@ -90,10 +90,10 @@ class EdgeUploader(abc.ABC):
         self.budget_bytes = int(config.budget_mb * 1e6)
         self.max_count = config.max_queue_keyframes
         self.window = config.window
-        self._queue: dict[int, KeyframeRecord] = {}  # Q_t, insertion (= seq) ordered
+        self._queue: dict[int, UploadRecord] = {}  # Q_t, insertion (= seq) ordered
         self.queue_bytes = 0
         self.fixed_bytes = fixed_bytes
-        self.records: list[KeyframeRecord] = []
+        self.records: list[UploadRecord] = []
         self.trace: list[tuple[float, int, int, int]] = [(env.now, 0, 0, fixed_bytes)]
         self._ready: list[int] = []  # heap of seqs waiting to be (re)sent, oldest first
         self._in_flight = 0
@@ -124,7 +124,7 @@ class EdgeUploader(abc.ABC):
             self._arrivals.run_due()
 
     @property
-    def queue(self) -> Mapping[int, KeyframeRecord]:
+    def queue(self) -> Mapping[int, UploadRecord]:
         """Q_t: the keyframes held until acknowledged, by seq (oldest first)."""
         return self._queue
 
@@ -210,19 +210,19 @@ class EdgeUploader(abc.ABC):
             return False
         return queue_bytes + size_bytes <= self.budget_bytes
 
-    def _new_record(self, seq: int, size_bytes: int, created_s: float, payload: object) -> KeyframeRecord:
-        record = KeyframeRecord(self.agent, seq, size_bytes, created_s, payload)
+    def _new_record(self, seq: int, size_bytes: int, created_s: float, payload: object) -> UploadRecord:
+        record = UploadRecord(self.agent, seq, size_bytes, created_s, payload)
         self.records.append(record)
         self.stats.generated += 1
         return record
 
-    def _drop(self, record: KeyframeRecord, reason: DropReason) -> None:
+    def _drop(self, record: UploadRecord, reason: DropReason) -> None:
         record.dropped_s = self.env.now
         record.drop_reason = reason
         record.payload = None
         self.stats.dropped += 1
 
-    def _release(self, record: KeyframeRecord, now: float) -> None:
+    def _release(self, record: UploadRecord, now: float) -> None:
         """Take `record` out of Q_t (acknowledged or dropped)."""
         queue = self._queue
         del queue[record.seq]
@@ -257,7 +257,7 @@ class EdgeUploader(abc.ABC):
             if record is not None and not record.in_flight:  # else released or dropped meanwhile
                 self._send(record, now)
 
-    def _attempt_made(self, record: KeyframeRecord, now: float, fate: Fate) -> tuple[int, float]:
+    def _attempt_made(self, record: UploadRecord, now: float, fate: Fate) -> tuple[int, float]:
         """Count an attempt sent now; returns its index and its retransmission deadline."""
         times = record.attempt_times
         attempt = len(times)
@@ -271,7 +271,7 @@ class EdgeUploader(abc.ABC):
             stats.retransmissions += 1
         return attempt, now + self._timeouts[attempt if attempt < _TIMEOUT_STEPS else -1]
 
-    def _send(self, record: KeyframeRecord, now: float) -> None:
+    def _send(self, record: UploadRecord, now: float) -> None:
         # (`_attempt_made`'s lines, inlined on purpose: the call cost 630 instructions, 1.2 %, of a
         # link-only fleet round trip; the TCP path, `_send_on_stream`, uses the helper)
         times = record.attempt_times
@@ -297,7 +297,7 @@ class EdgeUploader(abc.ABC):
                 return
         self._watch(deadline, record.seq, attempt)
 
-    def _send_on_stream(self, stream: "AgentStreams", record: KeyframeRecord, now: float) -> None:
+    def _send_on_stream(self, stream: "AgentStreams", record: UploadRecord, now: float) -> None:
         """`_send` over TCP: the copy is written into the stream, which calls
         `_copy_on_stream_arrives` when the cloud has all of it. TCP delivers what it accepted, so the
         attempt's fate is `delivered` (still in flight if the run ends first); the timer is armed."""
@@ -305,14 +305,14 @@ class EdgeUploader(abc.ABC):
         attempt, deadline = self._attempt_made(record, now, DELIVERED)
         self._watch(deadline, record.seq, attempt)
 
-    def _copy_on_stream_arrives(self, message: tuple[KeyframeRecord, object], t_s: float) -> None:
+    def _copy_on_stream_arrives(self, message: tuple[UploadRecord, object], t_s: float) -> None:
         """A copy written into the TCP stream is fully received by the cloud, now."""
         self.sync()
         record, payload = message
         self._deliver(record, payload, False, t_s)
 
     def _copy_on_the_way(
-        self, record: KeyframeRecord, corrupted: bool, arrival: float, attempt: int, deadline: float
+        self, record: UploadRecord, corrupted: bool, arrival: float, attempt: int, deadline: float
     ) -> bool:
         """The copy reaches the cloud at `arrival` (handled then, in time order). True: the timer is
         decided there, once the ACK's fate is known (an intact copy arriving before the deadline)."""
@@ -346,7 +346,7 @@ class EdgeUploader(abc.ABC):
         self._timer_at = deadline
         Wakeup(self.env, max(deadline, self.env._now), self._timer_fired, deadline, self._timer_priority)
 
-    def _is_live(self, seq: int, attempt: int) -> KeyframeRecord | None:
+    def _is_live(self, seq: int, attempt: int) -> UploadRecord | None:
         """The record if this (seq, attempt) is still the one in flight, else None (stale entry)."""
         record = self._queue.get(seq)
         if record is None or not record.in_flight or len(record.attempt_times) != attempt + 1:
@@ -374,7 +374,7 @@ class EdgeUploader(abc.ABC):
         if deadlines and deadlines[0][0] < self._timer_at:
             self._arm(deadlines[0][0])
 
-    def _expire(self, record: KeyframeRecord, attempt: int) -> None:
+    def _expire(self, record: UploadRecord, attempt: int) -> None:
         self.stats.timeouts += 1
         if self._adaptive:  # RFC 6298 5.5: keep the backed-off timeout until a valid sample arrives
             self._set_rto(self._timeouts[0] * self.config.backoff_factor)
@@ -466,7 +466,7 @@ class DropOldestUploader(EdgeUploader):
     policy = QueuePolicy.DROP_OLDEST
 
     def _when_full(self, seq: int, size_bytes: int, created_s: float, payload: object) -> Offer | None:
-        victims: list[KeyframeRecord] = []
+        victims: list[UploadRecord] = []
         count, queue_bytes = len(self._queue), self.queue_bytes
         for record in self._queue.values():  # oldest first
             if self._fits(size_bytes, count, queue_bytes):

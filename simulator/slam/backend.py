@@ -36,7 +36,7 @@ from simulator.slam.covisibility import CovisibilityConfig, covisibility_edges
 from simulator.slam.depth_scan import placement, planar_scan
 from simulator.slam.fusion import FusedMap, fuse_grids
 from simulator.slam.keyframe import Keyframe
-from simulator.slam.keyframe_db import KeyframeDatabase, KeyframeRecord, keypoint_points
+from simulator.slam.keyframe_db import KeyframeDatabase, StoredKeyframe, keypoint_points
 from simulator.slam.loop_closure import LoopDetector, LoopResult
 from simulator.slam.occupancy import InverseSensorModel, OccupancyGrid
 from simulator.slam.pose_graph import FactorKind, FactorSpec, PoseGraph, diagonal_information, pose_key
@@ -194,7 +194,7 @@ class CloudBackend:
             run.add(descriptors=len(kf.descriptors), depth_pixels=kf.depth_m.size, scan_rays=len(record.scan))
         return True
 
-    def _record(self, kf: Keyframe) -> KeyframeRecord:
+    def _record(self, kf: Keyframe) -> StoredKeyframe:
         cfg = self.config
         intr = kf.intrinsics
         bow, nodes = self.vocabulary.transform_with_nodes(kf.descriptors, cfg.match_level)
@@ -209,7 +209,7 @@ class CloudBackend:
             cfg.max_depth_m,
             cfg.scan_row_stride,
         )
-        return KeyframeRecord(
+        return StoredKeyframe(
             entry=len(self.keyframes),
             agent_id=kf.agent_id,
             seq=kf.seq,
@@ -322,13 +322,13 @@ class CloudBackend:
             run.add(node_iterations=batch.nodes * iterations, factor_iterations=batch.factors * iterations)
         w.batch_optimization, w.batch_iterations = True, iterations
 
-    def _grid_update(self, record: KeyframeRecord, log: StageLog, w: BackendWork) -> None:
+    def _grid_update(self, record: StoredKeyframe, log: StageLog, w: BackendWork) -> None:
         with log.stage(Stage.GRID_UPDATE) as run:
             work = self._integrate(record)
             run.add(**work)
         w.grid_cells_updated += work["cells"]
 
-    def _reconstruct(self, agents: list[int], record: KeyframeRecord, log: StageLog, w: BackendWork) -> None:
+    def _reconstruct(self, agents: list[int], record: StoredKeyframe, log: StageLog, w: BackendWork) -> None:
         """Loop-triggered reconstruction: rebuild the grids of the agents whose keyframes moved."""
         integrate_new = record.agent_id not in agents
         with log.stage(Stage.MAP_REBUILD) as run:
@@ -344,7 +344,7 @@ class CloudBackend:
         if integrate_new:
             self._grid_update(record, log, w)
 
-    def _add_to_graph(self, rec: KeyframeRecord) -> None:
+    def _add_to_graph(self, rec: StoredKeyframe) -> None:
         cfg = self.config
         key = pose_key(rec.agent_id, rec.seq)
         same = [
@@ -375,7 +375,7 @@ class CloudBackend:
         idx = self.graph.add_factor(FactorSpec(FactorKind.PRIOR, (key,), prior, info, tag=f"agent{rec.agent_id}"))
         self._priors.setdefault(rec.agent_id, []).append((idx, rec.seq, strong))
 
-    def _add_covisibility(self, rec: KeyframeRecord, log: StageLog, w: BackendWork) -> None:
+    def _add_covisibility(self, rec: StoredKeyframe, log: StageLog, w: BackendWork) -> None:
         """Between factors from the keyframe's covisible predecessors (same agent and segment)."""
         with log.stage(Stage.COVISIBILITY) as run:
             earlier = sorted(
@@ -522,7 +522,7 @@ class CloudBackend:
         turn = np.arccos(np.clip(cos, -1.0, 1.0))
         return bool(np.any(shift > cfg.reconstruct_min_shift_m) or np.any(turn > cfg.reconstruct_min_rotation_rad))
 
-    def _integrate(self, rec: KeyframeRecord, pose: np.ndarray | None = None) -> dict[str, int]:
+    def _integrate(self, rec: StoredKeyframe, pose: np.ndarray | None = None) -> dict[str, int]:
         """Cast a keyframe's planar scan into its agent's grid; its work: the scan's rays and the cells updated."""
         t = self.graph.pose(pose_key(rec.agent_id, rec.seq)) if pose is None else pose
         self._cast_pose[rec.entry] = t

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from simulator.slam.keyframe_db import KeyframeRecord
+from simulator.slam.keyframe_db import StoredKeyframe
 from simulator.slam.matching import guided_match
 from simulator.slam.pose import pose_information, refine_pose
 
@@ -70,7 +70,7 @@ class CovisibilityResult:
     work: CovisibilityWork = field(default_factory=CovisibilityWork)
 
 
-def _project(points_cam: np.ndarray, rec: KeyframeRecord) -> tuple[np.ndarray, np.ndarray]:
+def _project(points_cam: np.ndarray, rec: StoredKeyframe) -> tuple[np.ndarray, np.ndarray]:
     """Pixels of camera-frame points in `rec`'s image, and the indices of those in front and inside."""
     intr = rec.intrinsics
     front = np.flatnonzero(points_cam[:, 2] > 0.05)
@@ -80,7 +80,7 @@ def _project(points_cam: np.ndarray, rec: KeyframeRecord) -> tuple[np.ndarray, n
 
 
 def register_pair(
-    a: KeyframeRecord, b: KeyframeRecord, config: CovisibilityConfig, work: CovisibilityWork
+    a: StoredKeyframe, b: StoredKeyframe, config: CovisibilityConfig, work: CovisibilityWork
 ) -> CovisibilityEdge | None:
     """The covisibility edge a -> b, or None if they share too few inlier matches."""
     work.pairs_tried += 1
@@ -123,7 +123,7 @@ def register_pair(
 
 
 def covisibility_edges(
-    new: KeyframeRecord, earlier: list[KeyframeRecord], config: CovisibilityConfig
+    new: StoredKeyframe, earlier: list[StoredKeyframe], config: CovisibilityConfig
 ) -> CovisibilityResult:
     """Edges from the last `config.window` records of `earlier` (same agent and segment, in order) to `new`."""
     result = CovisibilityResult()

@@ -22,7 +22,10 @@ logger = logging.getLogger(__name__)
 
 
 @dataclass
-class KeyframeRecord:
+class StoredKeyframe:
+    """What the cloud keeps of one inserted keyframe (the packet is gone); its upload's history is the
+    net layer's `UploadRecord`."""
+
     entry: int  # insertion index, also the BoW database entry id
     agent_id: int
     seq: int
@@ -81,9 +84,9 @@ class KeyframeDatabase:
     """Records in insertion order, indexed by (agent, seq), with column arrays for vectorised filtering."""
 
     def __init__(self) -> None:
-        self.records: list[KeyframeRecord] = []
+        self.records: list[StoredKeyframe] = []
         self._by_key: dict[tuple[int, int], int] = {}
-        self._by_agent: dict[int, list[KeyframeRecord]] = {}
+        self._by_agent: dict[int, list[StoredKeyframe]] = {}
         self._agent = np.zeros(64, dtype=np.int64)
         self._seq = np.zeros(64, dtype=np.int64)
         self._time = np.zeros(64, dtype=np.float64)
@@ -95,11 +98,11 @@ class KeyframeDatabase:
     def __contains__(self, key: tuple[int, int]) -> bool:
         return key in self._by_key
 
-    def get(self, agent_id: int, seq: int) -> KeyframeRecord | None:
+    def get(self, agent_id: int, seq: int) -> StoredKeyframe | None:
         i = self._by_key.get((agent_id, seq))
         return None if i is None else self.records[i]
 
-    def add(self, record: KeyframeRecord) -> bool:
+    def add(self, record: StoredKeyframe) -> bool:
         key = (record.agent_id, record.seq)
         if key in self._by_key:
             return False
@@ -116,7 +119,7 @@ class KeyframeDatabase:
         self._agent[n], self._seq[n], self._time[n] = record.agent_id, record.seq, record.timestamp_s
         return True
 
-    def mark_in_graph(self, record: KeyframeRecord) -> None:
+    def mark_in_graph(self, record: StoredKeyframe) -> None:
         record.in_graph = True
         self._in_graph[record.entry] = True
 
@@ -125,7 +128,7 @@ class KeyframeDatabase:
         n = len(self.records)
         return self._agent[:n], self._seq[:n], self._time[:n], self._in_graph[:n].copy()
 
-    def agent_records(self, agent_id: int) -> list[KeyframeRecord]:
+    def agent_records(self, agent_id: int) -> list[StoredKeyframe]:
         """The agent's records in insertion order."""
         return self._by_agent.get(agent_id, [])
 

@@ -29,7 +29,7 @@ import numpy as np
 
 from simulator.slam.backend_config import BackendConfig
 from simulator.slam.bow_database import BowDatabase
-from simulator.slam.keyframe_db import KeyframeDatabase, KeyframeRecord
+from simulator.slam.keyframe_db import KeyframeDatabase, StoredKeyframe
 from simulator.slam.stage_log import Stage, StageLog
 from simulator.slam.vocabulary import hamming
 
@@ -191,7 +191,7 @@ def match_by_nodes(
 
 
 def verify(
-    query: KeyframeRecord, cand: KeyframeRecord, cfg: BackendConfig, score: float, work: LoopQueryWork
+    query: StoredKeyframe, cand: StoredKeyframe, cfg: BackendConfig, score: float, work: LoopQueryWork
 ) -> LoopResult:
     """Geometric verification of one candidate."""
     res = LoopResult((query.agent_id, query.seq), (cand.agent_id, cand.seq), score, False, "")
@@ -255,7 +255,7 @@ class LoopDetector:
         self.keyframes = keyframes
         self.bow_db = bow_db
 
-    def candidate_mask(self, query: KeyframeRecord) -> np.ndarray:
+    def candidate_mask(self, query: StoredKeyframe) -> np.ndarray:
         cfg = self.config
         agent, seq, t, in_graph = self.keyframes.columns()
         same = agent == query.agent_id
@@ -264,7 +264,7 @@ class LoopDetector:
         allowed[query.entry] = False
         return allowed
 
-    def query(self, query: KeyframeRecord, stages: StageLog | None = None) -> LoopQuery:
+    def query(self, query: StoredKeyframe, stages: StageLog | None = None) -> LoopQuery:
         """Candidates by BoW score, verified best first; `stages` gets the query's and the
         verification's work and CPU time as two stages."""
         cfg = self.config

@@ -25,7 +25,7 @@ import simpy
 
 from simulator.errors import PacketError
 from simulator.net.receiver import AgentInbox
-from simulator.net.records import KeyframeRecord
+from simulator.net.records import UploadRecord
 from simulator.slam.backend import CloudBackend, LoopCorrection, LoopOutcome, ProcessReport
 from simulator.slam.keyframe import Keyframe
 from simulator.slam.packet import decode_keyframe, packet_info
@@ -47,7 +47,7 @@ def corrupt(payload: bytes, rng: np.random.Generator) -> bytes:
 
 @dataclass(frozen=True)
 class Arrival:
-    record: KeyframeRecord
+    record: UploadRecord
     payload: object
     corrupted: bool
     inbox: AgentInbox  # told when the copy is inserted (then it ACKs) or rejected
@@ -57,7 +57,7 @@ class Arrival:
 @dataclass(frozen=True)
 class Inserted:
     keyframe: Keyframe
-    record: KeyframeRecord
+    record: UploadRecord
     arrived_s: float
     stages: dict[str, StageRun]  # decode and insert so far (the backend's stages join them)
 
@@ -120,7 +120,7 @@ class BackendHost:
             env.process(self._backend_thread())
 
     # --- the net layer's entry point: a copy arrived -------------------------------------------------
-    def ingest(self, record: KeyframeRecord, payload: object, corrupted: bool, inbox: AgentInbox) -> None:
+    def ingest(self, record: UploadRecord, payload: object, corrupted: bool, inbox: AgentInbox) -> None:
         """net.receiver.CloudIngest: a copy arrived; `inbox.ingested` is called once it is decoded."""
         self.arrivals.put(Arrival(record, payload, corrupted, inbox, self.env.now))
         if self.single_thread:

@@ -9,7 +9,7 @@ from enum import StrEnum
 from typing import Any
 
 from simulator.net.link import FATE_NAMES, Fate, LinkStats
-from simulator.net.records import DropReason, InboxStats, KeyframeRecord, RecordStatus, UploaderStats
+from simulator.net.records import DropReason, InboxStats, RecordStatus, UploaderStats, UploadRecord
 
 __all__ = [
     "FATE_NAMES",
@@ -18,13 +18,13 @@ __all__ = [
     "DropReason",
     "Fate",
     "InboxStats",
-    "KeyframeRecord",
     "LinkOutcome",
     "LinkTrace",
     "QueueStep",
     "RecordStatus",
     "RunStatus",
     "SimOutcome",
+    "UploadRecord",
     "UploaderStats",
 ]
 
@@ -72,7 +72,7 @@ class AgentOutcome:
     """One agent's upload at the end of the run (its uploader synced to the end)."""
 
     agent: int
-    records: list[KeyframeRecord]  # one per keyframe, in the order offered
+    records: list[UploadRecord]  # one per keyframe, in the order offered
     queue_trace: list[QueueStep]  # every change of Q_t and M_edge
     uploader: UploaderStats  # a copy of the edge's counters
     inbox: InboxStats  # a copy of the cloud's protocol counters
@@ -99,6 +99,6 @@ class SimOutcome:
     def n_agents(self) -> int:
         return len(self.agents)
 
-    def records(self) -> list[KeyframeRecord]:
+    def records(self) -> list[UploadRecord]:
         """Every record, agent after agent."""
         return [r for a in self.agents.values() for r in a.records]

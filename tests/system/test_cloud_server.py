@@ -8,7 +8,7 @@ import pytest
 import simpy
 
 from simulator.camera import CameraIntrinsics
-from simulator.net.records import KeyframeRecord
+from simulator.net.records import UploadRecord
 from simulator.slam.backend import BackendWork, ProcessReport
 from simulator.slam.keyframe import Keyframe
 from simulator.slam.packet import encode_keyframe
@@ -67,13 +67,13 @@ def _serve(arrivals: list[tuple[float, int, int]], batch_s: dict[int, float], cl
     log = []
 
     class Inbox:  # the net layer's side: ACKs what the host reports inserted
-        def ingested(self, record: KeyframeRecord, ok: bool) -> None:
+        def ingested(self, record: UploadRecord, ok: bool) -> None:
             log.append(("ack" if ok else "malformed", record.agent, record.seq, round(env.now, 9)))
 
     def arrive(t: float, agent: int, seq: int):
         yield env.timeout(t)
         data = _packet(agent, seq)
-        record = KeyframeRecord(agent, seq, len(data), t, data)
+        record = UploadRecord(agent, seq, len(data), t, data)
         host.ingest(record, data, False, Inbox())  # type: ignore[arg-type]
 
     for t, agent, seq in arrivals:
