@@ -23,7 +23,7 @@ def euroc_run(tmp_path_factory):
 
 
 def test_real_stereo_clip_through_edge_link_and_cloud(euroc_run):
-    """Measured: 15 keyframes, edge APE 0.93 mm, cloud APE 0.59 mm (body frame, evo SE(3)-aligned)."""
+    """Measured: 15 keyframes, edge APE 0.91 mm, cloud APE 0.58 mm (body frame, evo SE(3)-aligned)."""
     m = euroc_run.metrics
     assert euroc_run.status == "completed" and m["decode_errors"] == 0
     agent = m["agents"]["0"]
@@ -51,7 +51,7 @@ def test_the_scenario_source_is_checked():
 
 
 def test_mixed_fleet_of_an_rgbd_and_a_stereo_robot(tmp_path):
-    """Measured (6 s, 10 Hz, 320x240): RGB-D edge APE 18.7 mm, stereo 18.7 mm; both 12 keyframes, none lost."""
+    """Measured (6 s, 10 Hz, 320x240): RGB-D edge APE 18.7 mm, stereo 14.4 mm; both 12 keyframes, none lost."""
     result = run_scenario(load_scenario(SCENARIOS / "tiny_stereo_world.yaml"), out_dir=tmp_path / "run")
     m = result.metrics
     assert result.status == "completed" and m["decode_errors"] == 0
