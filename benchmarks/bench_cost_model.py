@@ -1,8 +1,10 @@
 """Out-of-sample error of the packaged cost model: it was fitted on scenarios/calibration/ (three
-robots in the basic scene for 180 s, and the TUM frames); here it predicts every keyframe's stage
-times on another run, the default two-agent scenario under `timing: measured` (each stage charged
-the CPU time the real code took). Goal: median <= 15 %, 95th percentile <= 40 % per keyframe total.
-Timed with per-thread CPU time, so other processes' load stays out of it; the load is reported."""
+robots in the basic scene for 180 s, the TUM frames with and without the frontend's local BA, the
+EuRoC stereo clip); here it predicts every keyframe's stage times on another run, the default
+two-agent scenario under `timing: measured` (each stage charged the CPU time the real code took).
+Goal: median <= 15 %, 95th percentile <= 40 % per keyframe total. The keyframes that carried a burst
+(a batch optimisation after a loop, a map rebuild) are reported apart from the steady ones. Timed
+with per-thread CPU time, so other processes' load stays out of it; the load is reported."""
 
 import os
 

@@ -51,8 +51,13 @@ def register(sub: Any) -> None:
     parser.add_argument("--repeats", type=int, default=2, help="timed passes; each call's minimum is kept")
     parser.add_argument("--tracking-frames", type=int, default=600, help="frames tracked per sequence")
     parser.add_argument("--codec-every", type=int, default=10, help="every N-th keyframe through every codec")
-    parser.add_argument("--refit", type=Path, default=None, metavar="SAMPLES",
-                        help="fit again from the timed calls a calibration saved (OUT.samples.parquet), no timing")
+    parser.add_argument("--refit", type=Path, nargs="+", default=None, metavar="SAMPLES",
+                        help="fit again from the timed calls one or more calibrations saved (OUT.samples.parquet; "
+                             "workloads timed in separate processes fit together), no timing")
+    parser.add_argument("--parts", nargs="+", default=None, choices=["tracking", "codecs", "backend"],
+                        help="time (or, with --refit, keep) only these parts: the frontend, the codecs, the backend's "
+                             "stages (default: all); a part changed since is timed again and fitted with the others' "
+                             "earlier calls by --refit OLD NEW")
     parser.set_defaults(handler=main)
 
 
@@ -92,7 +97,16 @@ def stage_table(model: "CostModel") -> "Table":
 def main(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from simulator.system.calibration import calibrate, fit_model, host_name, load_samples
+    from simulator.system.calibration import (
+        Part,
+        calibrate,
+        fit_model,
+        host_name,
+        load_samples,
+        merge_samples,
+        only_parts,
+        save_samples,
+    )
     from simulator.system.cost_model import DEFAULT_CALIBRATION
 
     out = args.out if args.out is not None else default_out()
@@ -106,19 +120,25 @@ def main(args: argparse.Namespace) -> int:
             raise ConfigError(f"{name} must be >= 1, got {value}")
     console = Console()
     samples_out = out.with_suffix(".samples.parquet")
+    parts = frozenset(Part(p) for p in args.parts) if args.parts else frozenset(Part)
     if args.refit is not None:
-        samples, info = load_samples(args.refit)
-        model = fit_model(samples, host_name(), {**info, "refit_from": str(args.refit)})
+        samples, info = merge_samples([load_samples(path) for path in args.refit])
+        info = {**info, "refit_from": [str(p) for p in args.refit]}
+        if args.parts:  # the kept calls are written beside OUT, to be fitted with other parts' later
+            check_file_target(samples_out, is_ours=SamplesFile(), what="a calibration samples file")
+            samples, info = only_parts(samples, info, parts)
+            save_samples(samples, info, samples_out)
+        model = fit_model(samples, host_name(), info)
     else:
         paths = args.workloads or sorted(WORKLOADS_DIR.glob("*.yaml"))
         workloads = [_workload(p) for p in paths]
         check_file_target(samples_out, is_ours=SamplesFile(), what="a calibration samples file")
         with console.status(f"timing the real code on {len(workloads)} workload(s), {args.repeats} passes each"):
-            model = calibrate(workloads, args.repeats, args.tracking_frames, args.codec_every, samples_out)
+            model = calibrate(workloads, args.repeats, args.tracking_frames, args.codec_every, samples_out, parts)
     model.save(out)
     console.print(stage_table(model))
     console.print(f"machine load while timing: {model.info.get('machine_load')}")
     console.print(f"wrote {out} (digest {model.digest()}); use it with `timing: {{model: {out}}}`")
-    if args.refit is None:
+    if args.refit is None or args.parts:
         console.print(f"the timed calls: {samples_out} (re-fit with `slamsim calibrate --refit {samples_out}`)")
     return 0

@@ -14,7 +14,9 @@ import platform
 import socket
 import time
 from collections import defaultdict
+from collections.abc import Iterable
 from dataclasses import asdict
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +26,7 @@ import pyarrow.parquet as pq
 from scipy.optimize import nnls
 
 from simulator.errors import DataError
+from simulator.slam.stage_log import Stage
 from simulator.system.calibration_workload import (
     CpuCheck,
     StageSample,
@@ -34,11 +37,45 @@ from simulator.system.calibration_workload import (
     time_tracking,
 )
 from simulator.system.config import SystemSpec
-from simulator.system.cost_model import FLOOR_S, CostModel, FitQuality, StageCost
+from simulator.system.cost_model import DECODE, ENCODE, FLOOR_S, TRACKING, CostModel, FitQuality, StageCost, term_value
 from simulator.system.replay_cache import frontend_replays, single_threaded_opencv
-from simulator.world.tum import TumSequence
+from simulator.world.sequences import open_sequence
 
 log = logging.getLogger(__name__)
+
+# Terms beside each stage's own counts, where the cost of a unit of work grows with what it works on.
+# An iSAM2 step's re-eliminated and relinearised variables cost more in a larger graph: the top of the
+# Bayes tree holds the loops' fill-in, and QR on a clique grows with its size (a rebuild after a batch,
+# every variable re-eliminated, costs 120 us a variable at 70 nodes and 250 us at 400).
+PRODUCT_TERMS: dict[str, tuple[str, ...]] = {
+    str(Stage.GRAPH_UPDATE): ("variables_reeliminated*graph_nodes", "variables_relinearized*graph_nodes"),
+}
+
+class Part(StrEnum):
+    """What a calibration times: the frontend per frame, the codecs per keyframe, or the backend's stages.
+    Timing one part again after a change to it, and fitting its calls with the others' earlier ones
+    (`--refit A B`), costs that part's time only."""
+
+    TRACKING = "tracking"
+    CODECS = "codecs"
+    BACKEND = "backend"
+
+
+def part_of(stage: str) -> Part:
+    if stage == TRACKING:
+        return Part.TRACKING
+    return Part.CODECS if stage in (ENCODE, DECODE) else Part.BACKEND
+
+
+def only_parts(
+    samples: list[StageSample], info: dict[str, Any], parts: Iterable[Part]
+) -> tuple[list[StageSample], dict[str, Any]]:
+    """The calls of the `parts` only; each workload's entry says which parts it still gives."""
+    keep = {str(p) for p in parts}
+    workload = [{**w, "parts": sorted(keep & set(w.get("parts", [str(p) for p in Part])))}
+                for w in info.get("workload", [])]
+    return [s for s in samples if part_of(s.stage) in keep], {**info, "workload": workload}
+
 
 def fit_quality(predicted: np.ndarray, measured: np.ndarray) -> FitQuality:
     residual = predicted - measured
@@ -53,10 +90,12 @@ def fit_quality(predicted: np.ndarray, measured: np.ndarray) -> FitQuality:
     )
 
 
-def fit_stage(samples: list[StageSample]) -> StageCost:
-    """Seconds = sum(coefficient x count), coefficients >= 0, minimising relative squared error."""
-    names = sorted({k for s in samples for k, v in s.work.items() if v})
-    work = np.array([[s.work.get(k, 0.0) for k in names] for s in samples], dtype=np.float64)
+def fit_stage(samples: list[StageSample], products: tuple[str, ...] = ()) -> StageCost:
+    """Seconds = sum(coefficient x term), coefficients >= 0, minimising relative squared error. The terms
+    are the stage's counts and the `products` (`a*b`) named for it."""
+    counts = {k for s in samples for k, v in s.work.items() if v}
+    names = sorted(counts | {p for p in products if any(term_value(p, s.work) for s in samples)})
+    work = np.array([[term_value(k, s.work) for k in names] for s in samples], dtype=np.float64)
     seconds = np.array([s.seconds for s in samples], dtype=np.float64)
     weight = 1.0 / np.maximum(seconds, FLOOR_S)
     scale = np.maximum(np.abs(work).max(axis=0), 1e-12)  # conditioning: columns scaled to [0, 1]
@@ -70,7 +109,7 @@ def fit_model(samples: list[StageSample], host: str, info: dict[str, Any]) -> Co
     by_stage: dict[str, list[StageSample]] = defaultdict(list)
     for s in samples:
         by_stage[s.stage].append(s)
-    stages = {name: fit_stage(rows) for name, rows in sorted(by_stage.items())}
+    stages = {name: fit_stage(rows, PRODUCT_TERMS.get(name, ())) for name, rows in sorted(by_stage.items())}
     medians = ", ".join(f"{n} {c.fit.measured_median_s * 1e3:.2f} ms" for n, c in stages.items() if c.fit)
     notes = f"calibrated {info.get('created', '')}; measured medians per call: {medians}"
     return CostModel(stages, host=host, notes=notes, info=info)
@@ -81,9 +120,13 @@ def host_name() -> str:
 
 
 def collect_samples(
-    workloads: list[SystemSpec], repeats: int = 2, tracking_frames: int = 600, codec_every: int = 10
+    workloads: list[SystemSpec],
+    repeats: int = 2,
+    tracking_frames: int = 600,
+    codec_every: int = 10,
+    parts: frozenset[Part] = frozenset(Part),
 ) -> tuple[list[StageSample], dict[str, Any]]:
-    """Time every stage on every workload, `repeats` passes, each call's minimum kept."""
+    """Time every stage of the `parts` on every workload, `repeats` passes, each call's minimum kept."""
     from simulator.system.run_vocabulary import run_vocabulary
     from simulator.system.slam_run import seeded_backend_config, seeded_frontend_config, sequence_dirs
 
@@ -96,22 +139,28 @@ def collect_samples(
         dirs = sequence_dirs(spec, None)
         replays = frontend_replays(dirs, seeded_frontend_config(spec))
         vocabulary = run_vocabulary(spec, dirs)
+        entry: dict[str, Any] = {
+            "scenario": spec.name, "sequences": [str(d) for d in dirs], "parts": sorted(str(p) for p in parts),
+        }
         with single_threaded_opencv():
-            for agent, directory in enumerate(dirs):
-                sequence = TumSequence(directory)
+            for agent, directory in enumerate(dirs if Part.TRACKING in parts else []):
+                sequence = open_sequence(directory)
                 samples += minimum_over_repeats(
                     [time_tracking(sequence, spec.frontend, agent, tracking_frames, check) for _ in range(repeats)]
                 )
-            for replay in replays:
+            for replay in replays if Part.CODECS in parts else []:
                 samples += minimum_over_repeats(
                     [time_codecs(replay, spec.frontend, codec_every, check) for _ in range(repeats)]
                 )
-            passes = [time_backend(replays, seeded_backend_config(spec), vocabulary, check) for _ in range(repeats)]
-            samples += minimum_over_repeats([p[0] for p in passes])
-            backend, stats = passes[-1][1], passes[-1][2]
-            samples += minimum_over_repeats([time_gnc_snapshots(backend, check) for _ in range(repeats)])
-        described.append({"scenario": spec.name, "sequences": [str(d) for d in dirs], **asdict(stats)})
-        log.info("calibration workload %s: %s", spec.name, stats)
+            if Part.BACKEND in parts:
+                config = seeded_backend_config(spec)
+                passes = [time_backend(replays, config, vocabulary, check) for _ in range(repeats)]
+                samples += minimum_over_repeats([p[0] for p in passes])
+                backend, stats = passes[-1][1], passes[-1][2]
+                samples += minimum_over_repeats([time_gnc_snapshots(backend, check) for _ in range(repeats)])
+                entry.update(asdict(stats))
+        described.append(entry)
+        log.info("calibration workload %s: %s", spec.name, entry)
     info = {
         "created": time.strftime("%Y-%m-%d %H:%M:%S"),
         "clock": "time.thread_time (OpenCV on one thread), minimum of repeated passes",
@@ -133,9 +182,10 @@ def calibrate(
     tracking_frames: int = 600,
     codec_every: int = 10,
     samples_out: Path | None = None,
+    parts: frozenset[Part] = frozenset(Part),
 ) -> CostModel:
     """Time the workloads and fit; the timed calls go to `samples_out` (to re-fit without re-timing)."""
-    samples, info = collect_samples(workloads, repeats, tracking_frames, codec_every)
+    samples, info = collect_samples(workloads, repeats, tracking_frames, codec_every, parts)
     if samples_out is not None:
         save_samples(samples, info, samples_out)
     return fit_model(samples, host_name(), info)
@@ -160,3 +210,20 @@ def load_samples(path: Path) -> tuple[list[StageSample], dict[str, Any]]:
     except (OSError, KeyError, ValueError, pa.ArrowException) as exc:
         raise DataError(f"{path}: not a slamsim calibration samples file ({exc})") from None
     return [StageSample(r["stage"], json.loads(r["work"]), r["seconds"], r["keyframe"]) for r in rows], info
+
+
+def merge_samples(parts: list[tuple[list[StageSample], dict[str, Any]]]) -> tuple[list[StageSample], dict[str, Any]]:
+    """The timed calls of several calibrations (workloads timed in separate processes) as one: their
+    workloads listed together, each part's machine load kept."""
+    if len(parts) == 1:
+        return parts[0]
+    samples = [s for part, _ in parts for s in part]
+    infos = [info for _, info in parts]
+    info = {
+        **infos[0],
+        "created": max(str(i.get("created", "")) for i in infos),
+        "workload": [w for i in infos for w in i.get("workload", [])],
+        "machine_load": [i.get("machine_load") for i in infos],
+    }
+    return samples, info
+

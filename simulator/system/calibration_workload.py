@@ -32,8 +32,8 @@ from simulator.slam.stage_log import Stage, StageLog
 from simulator.slam.vocabulary import Vocabulary
 from simulator.system.cost_model import DECODE, ENCODE, TRACKING, codec_work, tracking_work
 from simulator.system.replay_cache import FrontendReplay
-from simulator.system.sequence_vo import frontend_for_sequence
-from simulator.world.tum import TumSequence
+from simulator.system.sequence_vo import frontend_for_sequence, track_frame
+from simulator.world.sequences import Sequence
 
 log = logging.getLogger(__name__)
 
@@ -89,15 +89,15 @@ def minimum_over_repeats(runs: list[list[StageSample]]) -> list[StageSample]:
 
 
 def time_tracking(
-    sequence: TumSequence, config: FrontendConfig, agent_id: int, max_frames: int, check: CpuCheck
+    sequence: Sequence, config: FrontendConfig, agent_id: int, max_frames: int, check: CpuCheck
 ) -> list[StageSample]:
-    """The frontend on the first `max_frames` frames, one sample per frame."""
+    """The frontend on the first `max_frames` frames (RGB-D or stereo), one sample per frame."""
     frontend = frontend_for_sequence(sequence, config, agent_id)
     samples = []
     for i in range(min(len(sequence), max_frames)):
         frame = sequence[i]
         p0, t0 = time.process_time(), time.thread_time()
-        result = frontend.track(frame.rgb, frame.depth_m, frame.timestamp_s)
+        result = track_frame(frontend, frame)
         seconds = time.thread_time() - t0
         check.process_s += time.process_time() - p0
         check.thread_s += seconds

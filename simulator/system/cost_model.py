@@ -8,6 +8,10 @@ linear model per stage from timing the real code on realistic workloads and stor
 well it fits (R², median and 95th-percentile relative error). A device divides the host seconds by
 its `speed` (edge 0.3 = an embedded board three times slower than the calibration host).
 
+A term may be a product of counts, named `a*b` (`variables_reeliminated*graph_nodes`): where the cost of
+each unit of work grows with the size of what it works on (a re-eliminated clique is larger in a larger,
+loopier graph), the model stays linear in its coefficients and the fit stays a least-squares one.
+
 The packaged `default_calibration.json` is only read; `slamsim calibrate` writes elsewhere.
 """
 
@@ -28,6 +32,17 @@ TRACKING = "tracking"
 ENCODE = "encode"
 DECODE = "decode"
 FLOOR_S = 20e-6  # relative errors of calls shorter than this are taken against 20 us (timer noise)
+PRODUCT = "*"  # a term named `a*b` is priced on count a times count b
+
+
+def term_value(term: str, work: Mapping[str, float]) -> float:
+    """A term's count in `work`: the count itself, or for `a*b` the product of the two."""
+    if PRODUCT not in term:
+        return float(work.get(term, 0.0))
+    value = 1.0
+    for part in term.split(PRODUCT):
+        value *= float(work.get(part, 0.0))
+    return value
 
 
 def codec_work(codec: str, raw_bytes: int, packet_bytes: int) -> dict[str, float]:
@@ -68,7 +83,7 @@ class StageCost:
     fit: FitQuality | None = None
 
     def seconds(self, work: Mapping[str, float]) -> float:
-        return sum(coef * float(work.get(key, 0.0)) for key, coef in self.coefficients_s.items())
+        return sum(coef * term_value(key, work) for key, coef in self.coefficients_s.items())
 
     def to_json(self) -> dict[str, Any]:
         data: dict[str, Any] = {"coefficients_s": dict(self.coefficients_s)}

@@ -14,7 +14,7 @@ from simulator.code_digest import PACKAGE_DIR
 from simulator.errors import DataError
 from simulator.paths import results_dir
 from simulator.slam.stage_log import Stage
-from simulator.system.calibration import fit_stage
+from simulator.system.calibration import fit_stage, load_samples, merge_samples
 from simulator.system.calibration_workload import StageSample
 from simulator.system.cost_model import DEFAULT_CALIBRATION, TRACKING, CostModel, load_cost_model
 
@@ -41,6 +41,36 @@ def test_a_stage_fit_recovers_its_coefficients_and_reports_its_quality():
     assert cost.fit.median_rel_error < 1e-6 and cost.fit.p95_rel_error < 1e-6
 
 
+def test_a_product_term_prices_work_whose_unit_cost_grows_with_the_graph():
+    # an iSAM2 step: each re-eliminated variable costs 20 us plus 0.2 us per node of the graph
+    rng = np.random.default_rng(1)
+    samples = []
+    for _ in range(200):
+        nodes, reeliminated = int(rng.integers(10, 1500)), int(rng.integers(1, 60))
+        work = {"calls": 1, "graph_nodes": nodes, "variables_reeliminated": reeliminated}
+        samples.append(StageSample("graph_update", work, 2e-4 + 2e-5 * reeliminated + 2e-7 * reeliminated * nodes))
+    linear = fit_stage(samples)
+    cost = fit_stage(samples, ("variables_reeliminated*graph_nodes",))
+    assert cost.coefficients_s == pytest.approx(
+        {"calls": 2e-4, "variables_reeliminated": 2e-5, "variables_reeliminated*graph_nodes": 2e-7}, rel=1e-6)
+    assert cost.fit.p95_rel_error < 1e-6 < linear.fit.p95_rel_error  # type: ignore[union-attr]
+    model = CostModel({"graph_update": cost})
+    assert model.seconds("graph_update", {"calls": 1, "graph_nodes": 1000, "variables_reeliminated": 50}) == (
+        pytest.approx(2e-4 + 1e-3 + 1e-2))
+
+
+def test_samples_timed_in_separate_processes_fit_together():
+    a = ([StageSample("insert", {"calls": 1, "descriptors": 100}, 1e-3)], {"workload": [{"scenario": "a"}],
+                                                                            "machine_load": {"wall_s": 1}})
+    b = ([StageSample("insert", {"calls": 1, "descriptors": 300}, 2e-3)], {"workload": [{"scenario": "b"}],
+                                                                            "machine_load": {"wall_s": 2}})
+    samples, info = merge_samples([a, b])
+    assert [s.work["descriptors"] for s in samples] == [100, 300]
+    assert [w["scenario"] for w in info["workload"]] == ["a", "b"]
+    assert info["machine_load"] == [{"wall_s": 1}, {"wall_s": 2}]
+    assert fit_stage(samples).coefficients_s == pytest.approx({"calls": 5e-4, "descriptors": 5e-6})
+
+
 def _stage(model: CostModel, stage: str, **work: float) -> float:
     return model.seconds(stage, {"calls": 1.0, **work})
 
@@ -55,7 +85,9 @@ def test_the_packaged_calibration_prices_every_stage_with_its_fit_quality():
             assert fit is None and stage in model.notes, stage
             continue
         assert fit is not None and fit.samples > 0 and np.isfinite([fit.r2, fit.median_rel_error]).all()
-    assert model.info["workload"] and model.info["machine_load"]["process_over_thread_cpu"] < 1.2
+    loads = model.info["machine_load"]  # one per calibration process whose timed calls were fitted together
+    assert model.info["workload"] and all(m["process_over_thread_cpu"] < 1.2 for m in
+                                          (loads if isinstance(loads, list) else [loads]))
 
 
 def test_calibrated_backend_cost_rises_with_graph_size_and_with_loop_verification():
@@ -99,6 +131,18 @@ def test_calibrate_writes_outside_the_package_and_leaves_it_unchanged(shared_dat
     refit = tmp_path / "refit.json"
     assert main(["calibrate", "--refit", str(out.with_suffix(".samples.parquet")), "--out", str(refit)]) == 0
     assert {k: c.coefficients_s for k, c in load_cost_model(refit).stages.items()} == {
+        k: c.coefficients_s for k, c in model.stages.items()}
+    # a part timed apart (here: split off the same calls) fits with the other parts' calls to the same model
+    samples = out.with_suffix(".samples.parquet")
+    front, rest = tmp_path / "front.json", tmp_path / "rest.json"
+    assert main(["calibrate", "--refit", str(samples), "--parts", "tracking", "--out", str(front)]) == 0
+    assert main(["calibrate", "--refit", str(samples), "--parts", "codecs", "backend", "--out", str(rest)]) == 0
+    kept, info = load_samples(front.with_suffix(".samples.parquet"))
+    assert {s.stage for s in kept} == {TRACKING} and info["workload"][0]["parts"] == ["tracking"]
+    joined = tmp_path / "joined.json"
+    assert main(["calibrate", "--refit", str(front.with_suffix(".samples.parquet")),
+                 str(rest.with_suffix(".samples.parquet")), "--out", str(joined)]) == 0
+    assert {k: c.coefficients_s for k, c in load_cost_model(joined).stages.items()} == {
         k: c.coefficients_s for k, c in model.stages.items()}
     assert main(["calibrate", str(shared_data / "tum/fr1_desk_9"), "--out", str(DEFAULT_CALIBRATION)]) == 2
     assert "does not write into its own package" in capsys.readouterr().err
