@@ -46,10 +46,13 @@ log = logging.getLogger(__name__)
 # Terms beside each stage's own counts, where the cost of a unit of work grows with what it works on.
 # An iSAM2 step's re-eliminated and relinearised variables cost more in a larger graph: the top of the
 # Bayes tree holds the loops' fill-in, and QR on a clique grows with its size (a rebuild after a batch,
-# every variable re-eliminated, costs 120 us a variable at 70 nodes and 250 us at 400).
+# every variable re-eliminated, cost 119 us a variable at 221 nodes, 251 us at 593 and 325 us at 791 in
+# the calibration of 2026-12-16 22:08). The same product for the batch optimisation fitted the
+# calibration better but predicted the smaller graphs of another run worse, so the batch stays linear.
 PRODUCT_TERMS: dict[str, tuple[str, ...]] = {
     str(Stage.GRAPH_UPDATE): ("variables_reeliminated*graph_nodes", "variables_relinearized*graph_nodes"),
 }
+
 
 class Part(StrEnum):
     """What a calibration times: the frontend per frame, the codecs per keyframe, or the backend's stages.

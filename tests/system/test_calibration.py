@@ -95,6 +95,10 @@ def test_calibrated_backend_cost_rises_with_graph_size_and_with_loop_verificatio
     small = dict(nodes=100, factors=120, iterations=5, node_iterations=500, factor_iterations=600)
     large = dict(nodes=2000, factors=2400, iterations=5, node_iterations=10000, factor_iterations=12000)
     assert _stage(model, Stage.BATCH_OPTIMIZATION, **large) > 2 * _stage(model, Stage.BATCH_OPTIMIZATION, **small)
+    # an iSAM2 step re-eliminating the same 60 variables costs more in a larger graph (QR on larger cliques)
+    step = dict(new_factors=7, new_values=1, variables_reeliminated=60, variables_relinearized=7)
+    assert _stage(model, Stage.GRAPH_UPDATE, graph_nodes=1000, **step) > 1.5 * _stage(
+        model, Stage.GRAPH_UPDATE, graph_nodes=100, **step)
     query = dict(bow_words=300, bow_postings=20_000, candidates_scored=200, database_entries=200)
     bigger = dict(bow_words=300, bow_postings=200_000, candidates_scored=2000, database_entries=2000)
     assert _stage(model, Stage.LOOP_QUERY, **bigger) > _stage(model, Stage.LOOP_QUERY, **query)
