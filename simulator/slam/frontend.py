@@ -438,10 +438,13 @@ class Frontend:
             pending.uv_rolling, self._K, self.intrinsics.height, self.rolling_shutter_readout_s, motion, dt_s,
             pending.z_m,
         )
-        pts_c = self.intrinsics.backproject(uv.astype(np.float64), pending.z_m)
-        pose = pending.pose_world_cam
-        pts_w = (pts_c @ pose[:3, :3].T + pose[:3, 3]).astype(np.float32)
+        pts_w = self._world_points(uv, pending.z_m, pending.pose_world_cam)
         self.local_map.replace_newest_points(pending.seq, pending.first_point, pts_w)
+
+    def _world_points(self, uv: np.ndarray, z_m: np.ndarray, pose_world_cam: np.ndarray) -> np.ndarray:
+        """(N, 3) float32 world points of keypoints `uv` at depths `z_m` seen from `pose_world_cam`."""
+        pts_c = self.intrinsics.backproject(uv.astype(np.float64), z_m)
+        return (pts_c @ pose_world_cam[:3, :3].T + pose_world_cam[:3, 3]).astype(np.float32)
 
     def _accept(self, T_cw: np.ndarray, n_inliers: int) -> bool:
         if n_inliers < self.config.min_inliers:
@@ -500,8 +503,7 @@ class Frontend:
             kept_feat = np.zeros(0, np.int64)
             kept_map = np.zeros(0, np.int64)
             kept_pts = np.zeros((0, 3), np.float32)
-        pts_c = self.intrinsics.backproject(feats.uv[new].astype(np.float64), z[new])
-        pts_w = (pts_c @ pose[:3, :3].T + pose[:3, 3]).astype(np.float32)
+        pts_w = self._world_points(feats.uv[new], z[new], pose)
         owned = np.concatenate([kept_feat, np.flatnonzero(new)])
         if self.rolling_shutter_readout_s > 0 and not self._rs_corrected and len(pts_w):
             self._pending_rs = _PendingCorrection(self._next_seq, len(kept_pts), self._uv_rolling[new], z[new], pose)
